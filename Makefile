@@ -1,0 +1,43 @@
+# rlstudy: make demo | make test | make lint | make test-slow | make bench
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: install demo test lint typecheck test-slow bench clean
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -c constraints.txt torch==2.13.0
+	$(BIN)/pip install -q -c constraints.txt -e ".[dev,bench]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	@run=$$($(BIN)/rlstudy train ppo CartPole-v1 --steps 100000 --set train.eval_every=20000) && \
+	$(BIN)/rlstudy evaluate $$run --episodes 20 && \
+	$(BIN)/rlstudy plot $$run >/dev/null && \
+	echo "learning curve: $$run/plots/learning_curve.png" && \
+	echo $$run
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
+test: lint typecheck
+	$(BIN)/python -m pytest -q
+
+# learning checks budgeted in environment steps (minutes each)
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow tests/learning
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_cartpole.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,5 @@
+import sys
+
+from rlstudy.cli import main
+
+sys.exit(main())

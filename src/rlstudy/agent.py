@@ -1,0 +1,278 @@
+"""The Agent: one run's algorithm, environments, normalisers, counters and run directory."""
+
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from rlstudy.algos import ALGORITHMS
+from rlstudy.analysis.evaluate import run_episodes
+from rlstudy.config.defaults import is_atari
+from rlstudy.config.load import build_config, dump_config, load_run_config
+from rlstudy.config.schema import RunConfig
+from rlstudy.data.normalize import ObsNormalizer, RewardScaler
+from rlstudy.envs.factory import make_vec_env
+from rlstudy.errors import RLStudyError
+from rlstudy.io.checkpoint import find_checkpoint, load_checkpoint, prune, save_checkpoint
+from rlstudy.io.run_dir import default_run_dir, prepare_run_dir
+from rlstudy.nets.heads import is_image_space
+
+__version__ = "0.1.0"
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise RLStudyError(
+            "--device cuda was asked for but no CUDA device is available; use --device auto or cpu"
+        )
+    return torch.device(name)
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def rng_state() -> dict[str, Any]:
+    np_state: Any = np.random.get_state()
+    return {
+        "python": random.getstate(),
+        "numpy": {"key": torch.as_tensor(np_state[1].astype(np.int64)), "pos": int(np_state[2])},
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+    }
+
+
+def set_rng_state(s: dict[str, Any]) -> None:
+    random.setstate(tuple(v if not isinstance(v, list) else tuple(v) for v in s["python"]))
+    np.random.set_state(("MT19937", s["numpy"]["key"].numpy().astype(np.uint32), s["numpy"]["pos"], 0, 0.0))
+    torch.set_rng_state(s["torch"])
+    if s.get("cuda") and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(s["cuda"])
+
+
+class Agent:
+    """Create with ``rlstudy.create``; reload with ``rlstudy.load``."""
+
+    def __init__(self, config: RunConfig, run_dir: Path, fresh: bool = True) -> None:
+        self.config = config
+        self.run_dir = Path(run_dir)
+        self.device = resolve_device(config.train.device)
+        seed_everything(config.train.seed)
+        self.is_atari = is_atari(config.env.id)
+        self.envs = make_vec_env(config.env, seed=config.train.seed, training=True)
+        obs_space = self.envs.single_observation_space
+        act_space = self.envs.single_action_space
+        threads = config.train.torch_threads or (1 if not is_image_space(obs_space) else os.cpu_count() or 1)
+        if self.device.type == "cpu":
+            torch.set_num_threads(threads)
+            # Adam's second moments decay into denormal floats, which the CPU handles ~100x slower;
+            # flushing them to zero made a DQN CartPole update 1.5x faster here (2.0 -> 1.4 ms).
+            torch.set_flush_denormal(True)
+        algo_cls = ALGORITHMS[config.algo.name]
+        self.algo = algo_cls(config.algo, obs_space, act_space, self.device, config.train.total_steps)
+        shape = tuple(obs_space.shape or ())
+        self.obs_norm = (
+            ObsNormalizer(shape, config.env.clip_obs, self.device) if config.env.normalize_obs else None
+        )
+        self.reward_scaler = (
+            RewardScaler(self.envs.num_envs, config.algo.gamma, 10.0, self.device)
+            if config.env.normalize_reward
+            else None
+        )
+        self.global_step = 0
+        self.episodes = 0
+        self.updates = 0
+        self.evals_done = 0
+        self.checkpoints_done = 0
+        self.elapsed_before = 0.0
+        self.best_eval: float | None = None
+        self.stop_requested = False
+        self.reached_target_at: int | None = None
+        self._trainer: Any = None
+        self._eval_envs: gym.vector.VectorEnv | None = None
+        if fresh:
+            (self.run_dir / "config.yaml").write_text(dump_config(config))
+
+    # --- training ------------------------------------------------------------------------------
+    def train(self, steps: int | None = None, until: int | None = None) -> Agent:
+        """Train for ``steps`` more environment steps, or until ``until`` in total (default: the
+        planned ``train.total_steps``). Ends with a checkpoint ``final`` that evaluation loads."""
+        from rlstudy.train.loop import Trainer
+
+        target = until if until is not None else (self.global_step + steps if steps is not None else None)
+        if target is None:
+            target = self.config.train.total_steps
+        if self._trainer is None:
+            self._trainer = Trainer(self)
+        self.stop_requested = False
+        self._trainer.run(target)
+        self.save("final")
+        return self
+
+    # --- acting --------------------------------------------------------------------------------
+    def _prepare(self, obs: np.ndarray | torch.Tensor) -> torch.Tensor:
+        t = torch.as_tensor(obs, device=self.device)
+        if self.obs_norm is not None:
+            t = self.obs_norm(t, update=False)
+        return t
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """Actions for one observation or a batch of them (numpy in, numpy out, as the env takes them)."""
+        obs = np.asarray(obs)
+        single_shape = tuple(self.envs.single_observation_space.shape or ())
+        single = obs.shape == single_shape
+        batch = obs[None] if single else obs
+        actions, _ = self.algo.act(self._prepare(batch), deterministic=deterministic)
+        out = self.algo.env_actions(actions)
+        return out[0] if single else out
+
+    def evaluate(
+        self, episodes: int = 10, deterministic: bool = True, seed: int | None = None
+    ) -> dict[str, Any]:
+        """Play ``episodes`` full episodes on a separate env with raw rewards; returns a JSON-able dict
+        with mean_return, std_return, returns, lengths, episodes, action_counts."""
+        n = min(self.config.train.eval_envs, episodes)
+        if self._eval_envs is None or self._eval_envs.num_envs != n:
+            if self._eval_envs is not None:
+                self._eval_envs.close()
+            self._eval_envs = make_vec_env(self.config.env, num_envs=n, training=False)
+        if seed is None:
+            seed = 10_000 + 1_000 * self.config.train.seed + self.evals_done
+
+        def act(obs: torch.Tensor) -> torch.Tensor:
+            return self.algo.act(obs, deterministic=deterministic)[0]
+
+        result = run_episodes(self._eval_envs, act, self._prepare, self.algo.env_actions, episodes, seed)
+        out = result.as_dict()
+        out.update({"global_step": self.global_step, "deterministic": deterministic, "seed": seed})
+        return out
+
+    # --- state ---------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Every learnable tensor and counter, nested: algorithm (networks, optimizers, schedules),
+        normalisers, run counters and RNG states."""
+        return {
+            "algo": self.algo.state_dict(),
+            "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None,
+            "reward_scaler": self.reward_scaler.state_dict() if self.reward_scaler is not None else None,
+            "counters": {
+                "global_step": self.global_step,
+                "episodes": self.episodes,
+                "updates": self.updates,
+                "evals_done": self.evals_done,
+                "checkpoints_done": self.checkpoints_done,
+                "elapsed_s": self._trainer.wall_time() if self._trainer is not None else self.elapsed_before,
+                "best_eval": self.best_eval,
+            },
+            "rng": rng_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.algo.load_state_dict(state["algo"])
+        if self.obs_norm is not None and state.get("obs_norm") is not None:
+            self.obs_norm.load_state_dict(state["obs_norm"])
+        if self.reward_scaler is not None and state.get("reward_scaler") is not None:
+            self.reward_scaler.load_state_dict(state["reward_scaler"])
+        c = state["counters"]
+        self.global_step = int(c["global_step"])
+        self.episodes = int(c["episodes"])
+        self.updates = int(c["updates"])
+        self.evals_done = int(c["evals_done"])
+        self.checkpoints_done = int(c["checkpoints_done"])
+        self.elapsed_before = float(c["elapsed_s"])
+        self.best_eval = None if c.get("best_eval") is None else float(c["best_eval"])
+        set_rng_state(state["rng"])
+
+    def save(self, tag: str = "final") -> Path:
+        """Write checkpoint RUN_DIR/checkpoints/<tag> (atomically) and return its path."""
+        meta = {
+            "tag": tag,
+            "algo": self.config.algo.name,
+            "env_id": self.config.env.id,
+            "global_step": self.global_step,
+            "episodes": self.episodes,
+            "rlstudy_version": __version__,
+        }
+        folder = self.run_dir / "checkpoints"
+        path = save_checkpoint(folder, tag, self.state_dict(), meta)
+        prune(folder, self.config.checkpoint.keep)
+        return path
+
+    def close(self) -> None:
+        if self._trainer is not None:
+            self._trainer.close()
+        self.envs.close()
+        if self._eval_envs is not None:
+            self._eval_envs.close()
+
+
+def create(
+    algo: str | None,
+    env_id: str | None,
+    config: str | Path | dict[str, Any] | RunConfig | None = None,
+    overrides: list[str] | dict[str, Any] | None = None,
+    seed: int | None = None,
+    device: str | None = None,
+    run_dir: str | Path | None = None,
+    total_steps: int | None = None,
+    num_envs: int | None = None,
+    quiet: bool = False,
+    overwrite: bool = False,
+) -> Agent:
+    """A new agent in a new run directory (default ``runs/<algo>-<env>-s<seed>-<time>``).
+
+    ``config`` is a YAML path, a preset name, a dict or a RunConfig; ``overrides`` are ``a.b=value``
+    strings or a nested dict. ``seed`` and ``device`` default to the config's (0 and auto).
+    """
+    cfg = build_config(
+        algo,
+        env_id,
+        config,
+        overrides,
+        total_steps=total_steps,
+        seed=seed,
+        num_envs=num_envs,
+        device=device,
+        quiet=quiet,
+    )
+    path = (
+        Path(run_dir) if run_dir is not None else default_run_dir(cfg.algo.name, cfg.env.id, cfg.train.seed)
+    )
+    prepare_run_dir(path, overwrite=overwrite)
+    return Agent(cfg, path)
+
+
+def load(path: str | Path, device: str | None = None) -> Agent:
+    """The newest complete checkpoint of a run (or the checkpoint folder given) as an Agent."""
+    p = Path(path)
+    if not p.exists():
+        raise RLStudyError(f"no such run directory or checkpoint: {p}")
+    if (p / "meta.json").exists():
+        ckpt, run_dir = p, p.parent.parent
+    else:
+        run_dir = p
+        if not (run_dir / "config.yaml").exists():
+            raise RLStudyError(f"{run_dir} is not a run directory (no config.yaml)")
+        ckpt = find_checkpoint(run_dir)
+    cfg = load_run_config(run_dir / "config.yaml")
+    if device is not None:
+        cfg.train.device = device  # type: ignore[assignment]
+    agent = Agent(cfg, run_dir, fresh=False)
+    state, meta = load_checkpoint(ckpt, map_location=agent.device)
+    if meta.get("algo") != cfg.algo.name or meta.get("env_id") != cfg.env.id:
+        raise RLStudyError(
+            f"checkpoint {ckpt} is for {meta.get('algo')} on {meta.get('env_id')}, "
+            f"but the run is {cfg.algo.name} on {cfg.env.id}"
+        )
+    agent.load_state_dict(state)
+    return agent

@@ -1,0 +1,161 @@
+"""The Algorithm contract every learner follows, and the little they share.
+
+``act(obs, deterministic) -> (actions, extras)`` acts on a batch of (already normalised) observations;
+``extras`` carries what the storage needs besides the action (log-probabilities and values for
+on-policy learners). ``update(batch) -> dict[str, float]`` takes a Rollout (on-policy) or a batch of
+Transitions (off-policy), steps the optimizers and returns named loss terms. ``set_progress`` moves
+schedules (learning rate, epsilon, target syncs) on; the trainer calls it as steps are taken.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from rlstudy.config.schema import AlgoConfig, schedule_at
+from rlstudy.errors import RLStudyError
+
+
+class NonFiniteError(RLStudyError):
+    """A loss term or parameter became NaN or infinite."""
+
+
+class Algorithm(ABC):
+    name: ClassVar[str]
+    on_policy: ClassVar[bool]
+    config_cls: ClassVar[type[AlgoConfig]]
+    action_spaces: ClassVar[tuple[type[gym.Space], ...]] = (gym.spaces.Discrete, gym.spaces.Box)
+
+    def __init__(
+        self,
+        cfg: AlgoConfig,
+        obs_space: gym.Space,
+        action_space: gym.Space,
+        device: torch.device,
+        total_steps: int,
+    ) -> None:
+        self.check_spaces(obs_space, action_space)
+        self.cfg = cfg
+        self.obs_space = obs_space
+        self.action_space = action_space
+        self.device = device
+        self.total_steps = total_steps
+        self.global_step = 0
+        self.episodes = 0
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+        if isinstance(action_space, gym.spaces.Box):
+            self.act_low = torch.as_tensor(action_space.low, dtype=torch.float32, device=device)
+            self.act_high = torch.as_tensor(action_space.high, dtype=torch.float32, device=device)
+
+    @classmethod
+    def check_spaces(cls, obs_space: gym.Space, action_space: gym.Space) -> None:
+        if not isinstance(action_space, cls.action_spaces):
+            kinds = " or ".join(s.__name__ for s in cls.action_spaces)
+            raise RLStudyError(
+                f"{cls.name} needs {kinds} actions but this env has {type(action_space).__name__} "
+                f"{action_space}; pick an algorithm that supports it (rlstudy list)"
+            )
+
+    # --- acting --------------------------------------------------------------------------------
+    @abstractmethod
+    def act(
+        self, obs: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Actions for a batch (N, *obs); extras for storage."""
+
+    def random_actions(self, n: int) -> torch.Tensor:
+        """Uniform actions (off-policy warm-up), drawn from torch's RNG so runs stay seeded."""
+        if self.discrete:
+            assert isinstance(self.action_space, gym.spaces.Discrete)
+            return torch.randint(0, int(self.action_space.n), (n,), device=self.device)
+        u = torch.rand((n, *self.act_low.shape), device=self.device)
+        return self.act_low + u * (self.act_high - self.act_low)
+
+    def env_actions(self, actions: torch.Tensor) -> np.ndarray:
+        """What the env receives: Box actions are clipped to the bounds, the stored action is not."""
+        if not self.discrete:
+            actions = torch.maximum(torch.minimum(actions, self.act_high), self.act_low)
+        return actions.cpu().numpy()
+
+    # --- learning ------------------------------------------------------------------------------
+    @abstractmethod
+    def update(self, batch: Any) -> dict[str, float]:
+        """One update from a Rollout or a batch of Transitions; returns named loss terms."""
+
+    def set_progress(self, global_step: int, episodes: int) -> None:
+        self.global_step = global_step
+        self.episodes = episodes
+
+    @property
+    def progress_remaining(self) -> float:
+        return 1.0 - min(self.global_step / max(self.total_steps, 1), 1.0)
+
+    def scheduled(self, value: Any) -> float:
+        return schedule_at(value, self.progress_remaining)
+
+    @staticmethod
+    def set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
+        for group in optimizer.param_groups:
+            group["lr"] = lr
+
+    def finite(self, terms: dict[str, torch.Tensor]) -> dict[str, float]:
+        """Loss terms as floats; a non-finite term stops training with its name."""
+        out = {k: float(v.detach()) for k, v in terms.items()}
+        for k, v in out.items():
+            if not math.isfinite(v):
+                raise NonFiniteError(
+                    f"{self.name}: loss term {k} became {v} at step {self.global_step}; training stopped "
+                    "(lower algo.lr or enable algo.max_grad_norm); the last checkpoint is kept"
+                )
+        return out
+
+    def adam(self, params: list[torch.nn.Parameter], cfg: AlgoConfig) -> torch.optim.Adam:
+        """Adam with the fused kernel (one pass over all parameters; CPU and CUDA)."""
+        return torch.optim.Adam(params, lr=self.scheduled(cfg.lr), eps=cfg.adam_eps, fused=True)
+
+    @staticmethod
+    def clip_and_step(optimizer: torch.optim.Optimizer, params: Any, max_norm: float | None) -> float:
+        if max_norm is not None:
+            norm = torch.nn.utils.clip_grad_norm_(params, max_norm, foreach=True)
+        else:
+            norm = torch.zeros(())
+        optimizer.step()
+        return float(norm)
+
+    # --- state ---------------------------------------------------------------------------------
+    @abstractmethod
+    def modules(self) -> dict[str, torch.nn.Module]:
+        """Every network (online and target) by name."""
+
+    @abstractmethod
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        """Every optimizer by name."""
+
+    def extra_state(self) -> dict[str, Any]:
+        """Schedules and counters beyond the step counters."""
+        return {}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        return None
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "nets": {k: m.state_dict() for k, m in self.modules().items()},
+            "optim": {k: o.state_dict() for k, o in self.optimizers().items()},
+            "counters": {"global_step": self.global_step, "episodes": self.episodes},
+            "extra": self.extra_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for k, m in self.modules().items():
+            m.load_state_dict(state["nets"][k])
+        for k, o in self.optimizers().items():
+            o.load_state_dict(state["optim"][k])
+        self.global_step = int(state["counters"]["global_step"])
+        self.episodes = int(state["counters"]["episodes"])
+        self.load_extra_state(state.get("extra", {}))

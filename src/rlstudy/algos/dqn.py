@@ -1,0 +1,180 @@
+"""Deep Q-Networks (Mnih et al. 2015, https://www.nature.com/articles/nature14236).
+
+Options: Double DQN targets (van Hasselt et al. 2016, https://arxiv.org/abs/1509.06461), a dueling head
+(Wang et al. 2016, https://arxiv.org/abs/1511.06581), hard (tau = 1) or Polyak (tau < 1) target updates
+every ``target_update_interval`` environment steps, and an epsilon schedule per step (linear) or per
+episode (exponential, as in the thesis).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+import gymnasium as gym
+import torch
+from pydantic import Field
+from torch import nn
+
+from rlstudy.algos.base import Algorithm
+from rlstudy.config.schema import NetConfig, OffPolicyConfig, Strict
+from rlstudy.data.replay import Transitions
+from rlstudy.nets.cnn import ImageEncoder
+from rlstudy.nets.heads import make_encoder
+from rlstudy.nets.mlp import mlp, mlp_out_dim
+
+
+class EpsilonConfig(Strict):
+    schedule: Literal["linear", "exponential"] = "linear"
+    """linear: start -> end over decay_steps env steps; exponential: max(end, start * decay ** episodes)."""
+    start: float = Field(1.0, ge=0.0, le=1.0)
+    """Initial exploration rate."""
+    end: float = Field(0.05, ge=0.0, le=1.0)
+    """Final exploration rate."""
+    decay_steps: int = Field(10_000, ge=1)
+    """linear: environment steps over which epsilon falls from start to end."""
+    decay: float = Field(0.995, gt=0.0, le=1.0)
+    """exponential: factor applied per finished episode."""
+
+
+class DQNConfig(OffPolicyConfig):
+    name: Literal["dqn"] = "dqn"
+    lr: float | str = 1e-4
+    """Adam learning rate (constant or lin_X)."""
+    max_grad_norm: float | None = Field(10.0, gt=0.0)
+    """Clip the global gradient norm; null disables."""
+    net: NetConfig = Field(
+        default_factory=lambda: NetConfig(hidden=[64, 64], activation="relu", ortho_init=False)
+    )
+    """Q-network shape."""
+    target_update_interval: int = Field(1_000, ge=1)
+    """Update the target network every this many environment steps."""
+    tau: float = Field(1.0, gt=0.0, le=1.0)
+    """Target update: target <- tau * online + (1 - tau) * target (1 = hard copy)."""
+    epsilon: EpsilonConfig = Field(default_factory=lambda: EpsilonConfig())
+    """Exploration schedule."""
+    double: bool = False
+    """Double DQN: the online network picks the next action, the target network scores it."""
+    dueling: bool = False
+    """Dueling head: Q = V + A - mean(A)."""
+    loss: Literal["huber", "mse"] = "huber"
+    """TD loss."""
+
+
+class QNetwork(nn.Module):
+    def __init__(self, obs_space: gym.Space, n_actions: int, net: NetConfig, dueling: bool) -> None:
+        super().__init__()
+        self.encoder = make_encoder(obs_space, net)
+        d = self.encoder.out_dim
+        hidden = [] if isinstance(self.encoder, ImageEncoder) else net.hidden
+        self.body = mlp(d, hidden, None, net.activation, net.ortho_init)
+        h = mlp_out_dim(d, hidden)
+        self.dueling = dueling
+        self.advantage = nn.Linear(h, n_actions)
+        self.value = nn.Linear(h, 1) if dueling else None
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Q-values (B, A)."""
+        x = self.body(self.encoder(obs))
+        a = self.advantage(x)
+        if self.value is None:
+            return a
+        return self.value(x) + a - a.mean(-1, keepdim=True)
+
+
+def dqn_loss(q_taken: torch.Tensor, target: torch.Tensor, kind: str) -> dict[str, torch.Tensor]:
+    """TD loss between Q(s, a) and the (detached) target, both (B,)."""
+    if kind == "huber":
+        td = nn.functional.smooth_l1_loss(q_taken, target)
+    else:
+        td = nn.functional.mse_loss(q_taken, target)
+    return {"loss_td": td, "q_mean": q_taken.detach().mean()}
+
+
+@torch.no_grad()
+def polyak(target: nn.Module, online: nn.Module, tau: float) -> None:
+    """target <- tau * online + (1 - tau) * target, parameters and buffers."""
+    for t, o in zip(target.state_dict().values(), online.state_dict().values(), strict=True):
+        if t.dtype.is_floating_point:
+            t.mul_(1.0 - tau).add_(o, alpha=tau)
+        else:
+            t.copy_(o)
+
+
+class DQN(Algorithm):
+    name = "dqn"
+    on_policy = False
+    config_cls: ClassVar = DQNConfig
+    action_spaces = (gym.spaces.Discrete,)
+
+    def __init__(self, cfg: DQNConfig, obs_space, action_space, device, total_steps) -> None:
+        super().__init__(cfg, obs_space, action_space, device, total_steps)
+        self.cfg: DQNConfig = cfg
+        n = int(action_space.n)
+        self.n_actions = n
+        self.q = QNetwork(obs_space, n, cfg.net, cfg.dueling).to(device)
+        self.q_target = QNetwork(obs_space, n, cfg.net, cfg.dueling).to(device)
+        self.q_target.load_state_dict(self.q.state_dict())
+        self.q_target.requires_grad_(False)
+        self.params = list(self.q.parameters())
+        self.optimizer = self.adam(self.params, cfg)
+        self.epsilon = cfg.epsilon.start
+        self.target_syncs = 0
+
+    def act(
+        self, obs: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        with torch.inference_mode():
+            greedy = self.q(obs).argmax(-1)
+            if deterministic:
+                return greedy, {}
+            explore = torch.rand(greedy.shape, device=self.device) < self.epsilon
+            random = torch.randint(0, self.n_actions, greedy.shape, device=self.device)
+            return torch.where(explore, random, greedy), {}
+
+    def set_progress(self, global_step: int, episodes: int) -> None:
+        super().set_progress(global_step, episodes)
+        e = self.cfg.epsilon
+        if e.schedule == "linear":
+            frac = min(global_step / e.decay_steps, 1.0)
+            self.epsilon = e.start + frac * (e.end - e.start)
+        else:
+            self.epsilon = max(e.end, e.start * e.decay**episodes)
+        due = global_step // self.cfg.target_update_interval
+        if due > self.target_syncs:
+            polyak(self.q_target, self.q, self.cfg.tau)
+            self.target_syncs = due
+
+    def update(self, batch: Transitions) -> dict[str, float]:
+        cfg = self.cfg
+        lr = self.scheduled(cfg.lr)
+        self.set_lr(self.optimizer, lr)
+        with torch.no_grad():
+            next_q = self.q_target(batch.next_obs)
+            if cfg.double:
+                best = self.q(batch.next_obs).argmax(-1, keepdim=True)
+                next_v = next_q.gather(-1, best).squeeze(-1)
+            else:
+                next_v = next_q.max(-1).values
+            rewards = batch.rewards + batch.intrinsic
+            target = rewards + cfg.gamma * (1.0 - batch.terminated) * next_v
+        q_taken = self.q(batch.obs).gather(-1, batch.actions.long().view(-1, 1)).squeeze(-1)
+        terms = dqn_loss(q_taken, target, cfg.loss)
+        self.optimizer.zero_grad(set_to_none=True)
+        terms["loss_td"].backward()
+        self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
+        out = self.finite(terms)
+        out["epsilon"] = self.epsilon
+        return out
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {"q": self.q, "q_target": self.q_target}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"optimizer": self.optimizer}
+
+    def extra_state(self) -> dict[str, Any]:
+        return {"epsilon": self.epsilon, "target_syncs": self.target_syncs}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        self.epsilon = float(state.get("epsilon", self.epsilon))
+        self.target_syncs = int(state.get("target_syncs", self.target_syncs))

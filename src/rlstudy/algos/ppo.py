@@ -1,0 +1,227 @@
+"""Proximal Policy Optimization (Schulman et al. 2017, https://arxiv.org/abs/1707.06347).
+
+Clipped surrogate objective, GAE advantages, optional clipped value loss, entropy bonus, advantage
+normalisation, global gradient clipping and linearly annealed learning rate / clip range.
+Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+import gymnasium as gym
+import torch
+from pydantic import Field, field_validator
+from torch import nn
+
+from rlstudy.algos.base import Algorithm
+from rlstudy.config.schema import OnPolicyConfig, Schedule, check_schedule
+from rlstudy.data.rollout import Rollout
+from rlstudy.nets.cnn import ImageEncoder
+from rlstudy.nets.heads import (
+    categorical_logp_entropy,
+    categorical_sample,
+    gaussian_logp_entropy,
+    make_encoder,
+)
+from rlstudy.nets.mlp import mlp
+from rlstudy.returns import gae
+
+
+class PPOConfig(OnPolicyConfig):
+    name: Literal["ppo"] = "ppo"
+    epochs: int = Field(10, ge=1)
+    """Passes over each rollout."""
+    batch_size: int = Field(64, ge=1)
+    """Minibatch size (transitions per gradient step)."""
+    gae_lambda: float = Field(0.95, ge=0.0, le=1.0)
+    """GAE lambda."""
+    clip: Schedule = 0.2
+    """Surrogate clip epsilon (eq. 7); ``lin_X`` anneals it to 0."""
+    clip_value: float | None = Field(None, gt=0.0)
+    """Clip the value prediction to old_value +- clip_value; null leaves the value loss unclipped."""
+    ent_coef: float = Field(0.0, ge=0.0)
+    """Entropy bonus weight."""
+    vf_coef: float = Field(0.5, ge=0.0)
+    """Value loss weight."""
+    normalize_advantage: bool = True
+    """Standardise advantages within each minibatch."""
+    target_kl: float | None = Field(None, gt=0.0)
+    """Stop the epochs early once the approximate KL exceeds this."""
+    log_std_init: float = 0.0
+    """Initial log-std of the Gaussian policy (Box actions)."""
+
+    @field_validator("clip", mode="before")
+    @classmethod
+    def _clip_schedule(cls, v: Any) -> Schedule:
+        return check_schedule(v)
+
+
+def ppo_loss(
+    new_logp: torch.Tensor,
+    old_logp: torch.Tensor,
+    adv: torch.Tensor,
+    value: torch.Tensor,
+    old_value: torch.Tensor,
+    ret: torch.Tensor,
+    entropy: torch.Tensor,
+    clip: float,
+    clip_value: float | None,
+) -> dict[str, torch.Tensor]:
+    """The loss terms on a minibatch, all (B,) inputs. The total is policy + vf_coef*value + ent_coef*entropy."""
+    log_ratio = new_logp - old_logp
+    ratio = log_ratio.exp()
+    policy = -torch.min(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean()
+    if clip_value is None:
+        value_loss = (ret - value).pow(2).mean()
+    else:
+        clipped = old_value + (value - old_value).clamp(-clip_value, clip_value)
+        value_loss = torch.max((ret - value).pow(2), (ret - clipped).pow(2)).mean()
+    with torch.no_grad():
+        approx_kl = ((ratio - 1.0) - log_ratio).mean()
+        clip_fraction = ((ratio - 1.0).abs() > clip).float().mean()
+    return {
+        "loss_policy": policy,
+        "loss_value": value_loss,
+        "loss_entropy": -entropy.mean(),
+        "approx_kl": approx_kl,
+        "clip_fraction": clip_fraction,
+    }
+
+
+class ActorCritic(nn.Module):
+    """Separate actor and critic MLPs for vector observations; one shared encoder for pixels."""
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: PPOConfig) -> None:
+        super().__init__()
+        net = cfg.net
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+        if isinstance(action_space, gym.spaces.Discrete):
+            out = int(action_space.n)
+        else:
+            assert action_space.shape is not None
+            out = int(action_space.shape[0])
+        enc = make_encoder(obs_space, net)
+        self.shared = isinstance(enc, ImageEncoder)
+        ortho = net.ortho_init
+        if self.shared:
+            self.encoder = enc
+            self.actor = mlp(enc.out_dim, [], out, ortho_init=ortho, out_gain=0.01)
+            self.critic = mlp(enc.out_dim, [], 1, ortho_init=ortho, out_gain=1.0)
+        else:
+            self.encoder = enc  # flatten / one-hot, no parameters
+            self.actor = mlp(enc.out_dim, net.hidden, out, net.activation, ortho, out_gain=0.01)
+            self.critic = mlp(enc.out_dim, net.hidden, 1, net.activation, ortho, out_gain=1.0)
+        if not self.discrete:
+            self.log_std = nn.Parameter(torch.full((out,), cfg.log_std_init))
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy output: logits or mean (B, A), value (B,))."""
+        x = self.encoder(obs)
+        return self.actor(x), self.critic(x).squeeze(-1)
+
+    def logp_entropy(self, pi: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.discrete:
+            return categorical_logp_entropy(pi, actions)
+        return gaussian_logp_entropy(pi, self.log_std, actions)
+
+
+class PPO(Algorithm):
+    name = "ppo"
+    on_policy = True
+    config_cls: ClassVar = PPOConfig
+
+    def __init__(self, cfg: PPOConfig, obs_space, action_space, device, total_steps) -> None:
+        super().__init__(cfg, obs_space, action_space, device, total_steps)
+        self.cfg: PPOConfig = cfg
+        self.policy = ActorCritic(obs_space, action_space, cfg).to(device)
+        self.params = list(self.policy.parameters())
+        self.optimizer = self.adam(self.params, cfg)
+
+    def act(
+        self, obs: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        with torch.inference_mode():
+            pi, value = self.policy(obs)
+            if self.discrete:
+                actions = pi.argmax(-1) if deterministic else categorical_sample(pi)
+            else:
+                actions = pi if deterministic else pi + torch.randn_like(pi) * self.policy.log_std.exp()
+            logp, _ = self.policy.logp_entropy(pi, actions)
+        return actions, {"logp": logp, "value": value}
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        with torch.inference_mode():
+            return self.policy(obs)[1]
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        cfg = self.cfg
+        lr, clip = self.scheduled(cfg.lr), self.scheduled(cfg.clip)
+        self.set_lr(self.optimizer, lr)
+        rewards = rollout.rewards + rollout.intrinsic
+        adv, ret = gae(
+            rewards,
+            rollout.values,
+            rollout.next_values,
+            rollout.terminated,
+            rollout.truncated,
+            cfg.gamma,
+            cfg.gae_lambda,
+        )
+        valid = rollout.valid.reshape(-1)
+        flat = lambda x: x.reshape(-1, *x.shape[2:])[valid]  # noqa: E731
+        obs, actions, old_logp = flat(rollout.obs), flat(rollout.actions), flat(rollout.logp)
+        old_values, adv, ret = flat(rollout.values), flat(adv), flat(ret)
+        n = obs.shape[0]
+        sums: dict[str, torch.Tensor] = {}
+        count = 0
+        stop = False
+        for _ in range(cfg.epochs):
+            perm = torch.randperm(n, device=self.device)
+            for start in range(0, n, cfg.batch_size):
+                mb = perm[start : start + cfg.batch_size]
+                pi, value = self.policy(obs[mb])
+                new_logp, entropy = self.policy.logp_entropy(pi, actions[mb])
+                mb_adv = adv[mb]
+                if cfg.normalize_advantage and mb.numel() > 1:
+                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+                terms = ppo_loss(
+                    new_logp,
+                    old_logp[mb],
+                    mb_adv,
+                    value,
+                    old_values[mb],
+                    ret[mb],
+                    entropy,
+                    clip,
+                    cfg.clip_value,
+                )
+                loss = (
+                    terms["loss_policy"]
+                    + cfg.vf_coef * terms["loss_value"]
+                    + cfg.ent_coef * terms["loss_entropy"]
+                )
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                terms["grad_norm"] = torch.as_tensor(
+                    self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
+                )
+                for k, v in terms.items():
+                    sums[k] = sums.get(k, 0.0) + v.detach()
+                count += 1
+                if cfg.target_kl is not None and terms["approx_kl"] > 1.5 * cfg.target_kl:
+                    stop = True
+                    break
+            if stop:
+                break
+        out = self.finite({k: v / count for k, v in sums.items()})
+        var_ret = ret.var()
+        out["explained_variance"] = float(1.0 - (ret - old_values).var() / var_ret) if var_ret > 0 else 0.0
+        out["lr"] = lr
+        return out
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {"policy": self.policy}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"optimizer": self.optimizer}

@@ -1,0 +1,222 @@
+"""Build a RunConfig from defaults, YAML files, presets and ``--set a.b=value`` overrides.
+
+Every failure is a ConfigError with one line that names the key path and the fix.
+"""
+
+from __future__ import annotations
+
+import copy
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from rlstudy.config.defaults import builtin_defaults
+from rlstudy.config.schema import SECTIONS, RunConfig
+from rlstudy.errors import ConfigError, did_you_mean
+
+TOP_KEYS = ("algo", "env", "train", "log", "checkpoint", "intrinsic", "by_algo")
+
+
+def presets() -> list[str]:
+    """Names of the presets shipped with the package."""
+    folder = resources.files("rlstudy.config") / "presets"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """A new dict: ``over`` merged into ``base``, recursing into nested dicts."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file not found: {p} (presets: {', '.join(presets())})")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{p}:{where} is not valid YAML ({getattr(e, 'problem', e)})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: a config file must be a mapping of sections (algo, env, train, ...)")
+    return data
+
+
+def read_config_source(source: str | Path) -> dict[str, Any]:
+    """A YAML file path, or the name of a shipped preset."""
+    p = Path(source)
+    if p.is_file():
+        return read_yaml(p)
+    if str(source) in presets():
+        text = (resources.files("rlstudy.config") / "presets" / f"{source}.yaml").read_text()
+        return yaml.safe_load(text) or {}
+    hint = did_you_mean(str(source), presets())
+    raise ConfigError(f"config file not found: {source}{hint} (presets: {', '.join(presets())})")
+
+
+def parse_override(item: str) -> dict[str, Any]:
+    """``a.b.c=value`` -> {"a": {"b": {"c": value}}}; the value is read as YAML (numbers, bools, lists)."""
+    if "=" not in item:
+        raise ConfigError(f"--set expects KEY=VALUE, got {item!r} (e.g. --set algo.lr=1e-3)")
+    key, raw = item.split("=", 1)
+    parts = [p for p in key.strip().split(".") if p]
+    if not parts:
+        raise ConfigError(f"--set {item!r}: empty key")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    out: dict[str, Any] = {}
+    node = out
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value
+    return out
+
+
+def _nested_model(model: type[BaseModel], field: str) -> type[BaseModel] | None:
+    ann = model.model_fields[field].annotation
+    return ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+
+
+def check_keys(data: Any, model: type[BaseModel], path: str) -> None:
+    """Unknown keys fail with the nearest valid name (before pydantic sees the data)."""
+    if not isinstance(data, dict):
+        return
+    fields = model.model_fields
+    for key, value in data.items():
+        if key not in fields:
+            where = f"{path}.{key}" if path else str(key)
+            hint = did_you_mean(str(key), fields)
+            raise ConfigError(f"unknown config key {where}{hint}; valid keys here: {', '.join(fields)}")
+        sub = _nested_model(model, key)
+        if sub is not None:
+            check_keys(value, sub, f"{path}.{key}" if path else key)
+
+
+def _format_error(err: ValidationError, prefix: str) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"])
+    where = f"{prefix}.{loc}" if prefix and loc else (prefix or loc)
+    msg = e["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, ") :]
+    got = e.get("input")
+    shown = "" if isinstance(got, dict) else f" (got {got!r})"
+    return f"invalid config value {where}: {msg}{shown}"
+
+
+def validate(data: dict[str, Any]) -> RunConfig:
+    """Validate a fully merged dict into a RunConfig (the algorithm section chosen by algo.name)."""
+    from rlstudy.algos import ALGORITHMS
+
+    for key in data:
+        if key not in TOP_KEYS or key == "by_algo":
+            raise ConfigError(
+                f"unknown config key {key}{did_you_mean(str(key), TOP_KEYS[:-1])}; "
+                f"valid sections: {', '.join(TOP_KEYS[:-1])}"
+            )
+    algo = dict(data.get("algo") or {})
+    name = algo.get("name")
+    if name is None:
+        raise ConfigError("no algorithm given: pass ALGO on the command line or set algo.name in the config")
+    if name not in ALGORITHMS:
+        raise ConfigError(
+            f"unknown algorithm {name!r}{did_you_mean(str(name), ALGORITHMS)}; available: {', '.join(ALGORITHMS)}"
+        )
+    algo_cls = ALGORITHMS[name].config_cls
+    check_keys(algo, algo_cls, "algo")
+    for section, model in SECTIONS.items():
+        check_keys(data.get(section, {}), model, section)
+    try:
+        algo_cfg = algo_cls.model_validate(algo)
+    except ValidationError as e:
+        raise ConfigError(_format_error(e, "algo")) from None
+    rest = {k: v for k, v in data.items() if k != "algo"}
+    try:
+        return RunConfig.model_validate({**rest, "algo": algo_cfg})
+    except ValidationError as e:
+        raise ConfigError(_format_error(e, "")) from None
+
+
+def _select_algo(data: dict[str, Any], algo: str | None) -> dict[str, Any]:
+    """Fold a file's ``by_algo.<name>`` section (presets carry values per algorithm) into it."""
+    data = dict(data)
+    by_algo = data.pop("by_algo", None) or {}
+    if not isinstance(by_algo, dict):
+        raise ConfigError("by_algo must map algorithm names to config sections")
+    name = algo or (data.get("algo") or {}).get("name")
+    if name in by_algo:
+        data = deep_merge(data, by_algo[name])
+    return data
+
+
+def build_config(
+    algo: str | None = None,
+    env_id: str | None = None,
+    config: str | Path | dict[str, Any] | RunConfig | None = None,
+    overrides: list[str] | dict[str, Any] | None = None,
+    **flags: Any,
+) -> RunConfig:
+    """Resolve the full config. ``flags`` are the CLI's shorthands: total_steps, seed, num_envs, device, quiet."""
+    if isinstance(config, RunConfig):
+        file_data: dict[str, Any] = config.model_dump(mode="json")
+    elif isinstance(config, dict):
+        file_data = copy.deepcopy(config)
+    elif config is not None:
+        file_data = read_config_source(config)
+    else:
+        file_data = {}
+    file_data = _select_algo(file_data, algo)
+    name = algo or (file_data.get("algo") or {}).get("name")
+    env = env_id or (file_data.get("env") or {}).get("id")
+    if name is None:
+        raise ConfigError("no algorithm given: pass ALGO on the command line or set algo.name in the config")
+    if env is None:
+        raise ConfigError("no environment given: pass ENV_ID on the command line or set env.id in the config")
+    from rlstudy.envs.factory import check_env_id
+
+    check_env_id(str(env))
+    merged: dict[str, Any] = {}
+    for layer in builtin_defaults(str(name), str(env)):
+        merged = deep_merge(merged, layer)
+    merged = deep_merge(merged, file_data)
+    flag_data: dict[str, Any] = {"algo": {"name": name}, "env": {"id": env}}
+    for key, section, field in (
+        ("total_steps", "train", "total_steps"),
+        ("seed", "train", "seed"),
+        ("device", "train", "device"),
+        ("num_envs", "env", "num_envs"),
+    ):
+        if flags.get(key) is not None:
+            flag_data.setdefault(section, {})[field] = flags[key]
+    if flags.get("quiet"):
+        flag_data.setdefault("train", {})["progress"] = False
+    merged = deep_merge(merged, flag_data)
+    if isinstance(overrides, dict):
+        merged = deep_merge(merged, overrides)
+    else:
+        for item in overrides or []:
+            merged = deep_merge(merged, parse_override(item))
+    return validate(merged)
+
+
+def load_run_config(path: str | Path) -> RunConfig:
+    """Read a run's saved config.yaml back into a RunConfig."""
+    return validate(read_yaml(path))
+
+
+def dump_config(cfg: RunConfig) -> str:
+    return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)

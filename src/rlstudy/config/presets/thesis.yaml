@@ -1,0 +1,45 @@
+# The thesis study (Partridge, MSc thesis, Bath; its Table 3.2): DQN and PPO on ALE Space Invaders,
+# Q*bert and Montezuma's Revenge, 84x84 greyscale frames stacked 4, the thesis CNN (dense 3136-256-128).
+# Use: rlstudy train dqn ALE/SpaceInvaders-v5 --config thesis
+# Intrinsic-motivation values of the thesis, for when those methods land (their own issue):
+#   curiosity beta 0.2, lambda 0.1, eta 1; empowerment softplus beta 1, weight 0.01
+#   (Table 3.2 prints the empowerment weight as "00.1"; the thesis code's YAML says 0.01).
+algo:
+  gamma: 0.99
+  max_grad_norm: 0.5
+  lr: 1.0e-3
+  adam_eps: 1.0e-3
+  net:
+    cnn: thesis
+env:
+  atari:
+    screen_size: 84
+    grayscale: true
+    frame_stack: 4
+by_algo:
+  dqn:
+    algo:
+      tau: 0.001
+      target_update_interval: 1
+      buffer_size: 1000
+      batch_size: 32
+      learning_starts: 32
+      train_freq: 1
+      gradient_steps: 1
+      epsilon:
+        schedule: exponential
+        start: 1.0
+        end: 0.1
+        decay: 0.995
+    env:
+      num_envs: 1
+      max_episode_steps: 1000
+  ppo:
+    algo:
+      clip: 0.1
+      n_steps: 10
+      batch_size: 10   # 4 minibatches of the 10 x 4 rollout
+      ent_coef: 0.01
+      vf_coef: 0.5
+    env:
+      num_envs: 4

@@ -1,0 +1,222 @@
+"""Typed, strict models for everything a run is configured by.
+
+Every section forbids unknown keys; each field carries one docstring. YAML only stores these models.
+The algorithm section is the config class of the chosen algorithm (``algos/<name>.py``), chosen by
+its ``name`` field; ``config/load.py`` does that dispatch.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, field_validator
+
+_SCHEDULE = re.compile(r"^lin_([0-9.eE+-]+)$")
+
+Schedule = float | str
+"""A constant (``3e-4``) or a schedule as data: ``lin_1e-3`` decays linearly from 1e-3 to 0 over the run."""
+
+
+def check_schedule(value: Schedule) -> Schedule:
+    if isinstance(value, str):
+        m = _SCHEDULE.match(value.strip())
+        if not m:
+            try:
+                return float(value)
+            except ValueError:
+                raise ValueError(
+                    f"{value!r} is not a number or a schedule; write e.g. 3e-4 or lin_3e-4"
+                ) from None
+        float(m.group(1))
+        return value.strip()
+    return float(value)
+
+
+def schedule_at(value: Schedule, progress_remaining: float) -> float:
+    """Value of a schedule when ``progress_remaining`` (1 at the start, 0 at the end) of the run is left."""
+    if isinstance(value, str):
+        m = _SCHEDULE.match(value)
+        assert m is not None
+        return float(m.group(1)) * max(progress_remaining, 0.0)
+    return float(value)
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, validate_default=True)
+
+
+class NetConfig(Strict):
+    hidden: list[int] = Field(default_factory=lambda: [64, 64])
+    """Hidden layer widths of each MLP (the policy, value and Q networks each get their own)."""
+    activation: Literal["tanh", "relu", "elu"] = "tanh"
+    """Activation between hidden layers."""
+    cnn: Literal["nature", "thesis"] = "nature"
+    """Image encoder for pixel observations: Nature DQN CNN, or the thesis variant (dense 3136-256-128)."""
+    ortho_init: bool = True
+    """Orthogonal initialisation (as CleanRL and SB3 do for PPO)."""
+
+
+class AlgoConfig(Strict):
+    name: str
+    """Algorithm name; selects the config class (``rlstudy list`` shows the choices)."""
+    gamma: float = Field(0.99, ge=0.0, le=1.0)
+    """Discount factor."""
+    lr: Schedule = 3e-4
+    """Adam learning rate: a constant, or ``lin_X`` annealed linearly from X to 0 over the run."""
+    adam_eps: float = Field(1e-5, gt=0.0)
+    """Adam epsilon."""
+    max_grad_norm: float | None = Field(0.5, gt=0.0)
+    """Clip the global gradient norm to this value; null disables clipping."""
+    net: NetConfig = Field(default_factory=lambda: NetConfig())
+    """Network shapes."""
+
+    @field_validator("lr", mode="before")
+    @classmethod
+    def _lr_schedule(cls, v: Any) -> Schedule:
+        return check_schedule(v)
+
+
+class OnPolicyConfig(AlgoConfig):
+    n_steps: int = Field(128, ge=1)
+    """Steps collected per env before each update (the rollout is n_steps x num_envs)."""
+
+
+class OffPolicyConfig(AlgoConfig):
+    buffer_size: int = Field(100_000, ge=1)
+    """Replay buffer capacity in transitions."""
+    batch_size: int = Field(64, ge=1)
+    """Transitions per gradient step."""
+    learning_starts: int = Field(1_000, ge=0)
+    """Environment steps of pure collection before the first update."""
+    train_freq: int = Field(4, ge=1)
+    """Update every this many environment steps (counted over all envs)."""
+    gradient_steps: int = Field(1, ge=1)
+    """Gradient steps per update round."""
+
+
+class AtariConfig(Strict):
+    frame_skip: int = Field(4, ge=1)
+    """Frames each action is repeated for; the last two are max-pooled."""
+    screen_size: int = Field(84, ge=8)
+    """Observations are resized to screen_size x screen_size."""
+    grayscale: bool = True
+    """Greyscale observations."""
+    frame_stack: int = Field(4, ge=1)
+    """Number of most recent frames stacked as the observation (oldest first)."""
+    noop_max: int = Field(30, ge=0)
+    """Up to this many no-op actions at reset."""
+    sticky_actions: float = Field(0.25, ge=0.0, le=1.0)
+    """Probability of repeating the previous action (ALE v5's repeat_action_probability)."""
+    terminal_on_life_loss: bool = False
+    """Training only: end an episode on each life lost (evaluation always plays full games)."""
+    clip_reward: bool = True
+    """Training only: learn from sign(reward); episode returns and evaluation stay raw."""
+    full_action_space: bool = False
+    """Use all 18 ALE actions instead of the game's minimal set."""
+
+
+class EnvConfig(Strict):
+    id: str = "CartPole-v1"
+    """Any registered Gymnasium id (``ALE/...`` ids load ale-py)."""
+    num_envs: int = Field(1, ge=1)
+    """Parallel environments in the training vector env."""
+    vectorization: Literal["auto", "sync", "async", "vector_entry_point"] = "auto"
+    """Vector env kind: auto uses the env's own vectorised implementation where it has one, else sync."""
+    max_episode_steps: int | None = Field(None, ge=1)
+    """Override the env's time limit (truncation)."""
+    normalize_obs: bool = False
+    """Normalise observations by running mean and std (frozen in evaluation, saved in checkpoints)."""
+    normalize_reward: bool = False
+    """Scale training rewards by the running std of the discounted return (as SB3's VecNormalize)."""
+    clip_obs: float = Field(10.0, gt=0.0)
+    """Clip normalised observations to [-clip_obs, clip_obs]."""
+    kwargs: dict[str, Any] = Field(default_factory=dict)
+    """Extra keyword arguments passed to gymnasium.make."""
+    atari: AtariConfig = Field(default_factory=lambda: AtariConfig())
+    """Atari preprocessing (used only for ALE ids)."""
+
+
+class TrainConfig(Strict):
+    total_steps: int = Field(100_000, ge=1)
+    """Planned environment steps, counted over all envs."""
+    seed: int = Field(0, ge=0)
+    """Seed for python, numpy, torch and the environments."""
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    """auto picks CUDA when present."""
+    torch_threads: int | None = Field(None, ge=1)
+    """CPU threads for torch; null picks 1 for MLP policies (fastest for small nets) and all cores for CNNs."""
+    eval_every: int | None = Field(10_000, ge=1)
+    """Evaluate on a separate env every this many environment steps; null disables."""
+    eval_episodes: int = Field(10, ge=1)
+    """Episodes per periodic evaluation."""
+    eval_envs: int = Field(5, ge=1)
+    """Parallel envs used for evaluation."""
+    eval_deterministic: bool = True
+    """Greedy/mean actions in evaluation."""
+    stop_at_return: float | None = None
+    """Stop training once a periodic evaluation reaches this mean return (time-to-threshold runs)."""
+    progress: bool = True
+    """Show a progress bar with steps/s and the recent mean return."""
+
+
+class LogConfig(Strict):
+    tensorboard: bool = True
+    """Write TensorBoard events to RUN_DIR/tb/."""
+    return_window: int = Field(100, ge=1)
+    """Episodes averaged for the 'recent mean return' in the progress bar and logs."""
+
+
+class CheckpointConfig(Strict):
+    every_steps: int | None = Field(None, ge=1)
+    """Save a checkpoint every this many environment steps; null saves only the final one."""
+    keep: int = Field(3, ge=1)
+    """Periodic checkpoints kept (the final one is always kept)."""
+    save_best: bool = True
+    """Also keep the checkpoint with the best periodic evaluation as checkpoints/best."""
+
+
+class IntrinsicConfig(Strict):
+    name: str = "none"
+    """Intrinsic-motivation method added to the extrinsic reward (``rlstudy list`` shows the choices)."""
+    coef: float = Field(0.01, ge=0.0)
+    """Weight of the intrinsic reward: r = r_ext + coef * r_int."""
+    normalize: bool = True
+    """Divide the intrinsic reward by a running std before combining."""
+
+    @field_validator("name")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        from rlstudy.intrinsic import INTRINSIC
+
+        if v not in INTRINSIC:
+            from rlstudy.errors import did_you_mean
+
+            raise ValueError(
+                f"unknown intrinsic method {v!r}{did_you_mean(v, INTRINSIC)}; available: {', '.join(INTRINSIC)}"
+            )
+        return v
+
+
+class RunConfig(Strict):
+    algo: SerializeAsAny[AlgoConfig]
+    """The algorithm and its hyperparameters."""
+    env: EnvConfig = Field(default_factory=lambda: EnvConfig())
+    """The environment."""
+    train: TrainConfig = Field(default_factory=lambda: TrainConfig())
+    """Budget, seed, device and evaluation."""
+    log: LogConfig = Field(default_factory=lambda: LogConfig())
+    """Logging."""
+    checkpoint: CheckpointConfig = Field(default_factory=lambda: CheckpointConfig())
+    """Checkpointing."""
+    intrinsic: IntrinsicConfig = Field(default_factory=lambda: IntrinsicConfig())
+    """Intrinsic motivation."""
+
+
+SECTIONS: dict[str, type[Strict]] = {
+    "env": EnvConfig,
+    "train": TrainConfig,
+    "log": LogConfig,
+    "checkpoint": CheckpointConfig,
+    "intrinsic": IntrinsicConfig,
+}

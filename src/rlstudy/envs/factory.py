@@ -1,0 +1,128 @@
+"""make_vec_env: a Gymnasium vector env for any registered id, Atari and MuJoCo included.
+
+Vector envs keep Gymnasium's default next-step autoreset: the step after an episode ends returns the
+first observation of the next one with reward 0 and its action ignored. ``train/collect.py`` drops
+that step from learning. Rewards stay raw here; the training-only transforms (sign clipping,
+normalisation) happen in the collector, so episode returns are always the raw ones.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+
+from rlstudy.config.defaults import env_family, is_atari
+from rlstudy.config.schema import EnvConfig
+from rlstudy.envs.toy import register_toy_envs
+from rlstudy.errors import RLStudyError, did_you_mean
+
+_ALE_REGISTERED = False
+
+
+def _register(env_id: str) -> None:
+    global _ALE_REGISTERED
+    register_toy_envs()
+    if is_atari(env_id) and not _ALE_REGISTERED:
+        import ale_py
+
+        gym.register_envs(ale_py)
+        _ALE_REGISTERED = True
+
+
+def check_env_id(env_id: str) -> None:
+    """Fail with close matches when the id is not registered."""
+    _register(env_id)
+    if env_id in gym.registry:
+        return
+    if not _ALE_REGISTERED:
+        import ale_py
+
+        gym.register_envs(ale_py)
+    hint = did_you_mean(env_id, gym.registry.keys())
+    raise RLStudyError(
+        f"unknown environment id {env_id!r}{hint}; see gymnasium.pprint_registry() for all ids"
+    )
+
+
+def _atari_thunk(cfg: EnvConfig, training: bool, render_mode: str | None) -> Callable[[], gym.Env]:
+    a = cfg.atari
+
+    def make() -> gym.Env:
+        kwargs: dict[str, Any] = {
+            "frameskip": 1,
+            "repeat_action_probability": a.sticky_actions,
+            "full_action_space": a.full_action_space,
+            **cfg.kwargs,
+        }
+        if cfg.max_episode_steps is not None:
+            kwargs["max_episode_steps"] = cfg.max_episode_steps * a.frame_skip
+        env = gym.make(cfg.id, render_mode=render_mode, **kwargs)
+        env = gym.wrappers.AtariPreprocessing(
+            env,
+            noop_max=a.noop_max,
+            frame_skip=a.frame_skip,
+            screen_size=a.screen_size,
+            terminal_on_life_loss=a.terminal_on_life_loss and training,
+            grayscale_obs=a.grayscale,
+            grayscale_newaxis=False,
+            scale_obs=False,
+        )
+        if a.grayscale:
+            env = gym.wrappers.FrameStackObservation(env, a.frame_stack)
+        return env
+
+    return make
+
+
+def _thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.Env]:
+    def make() -> gym.Env:
+        kwargs = dict(cfg.kwargs)
+        if cfg.max_episode_steps is not None:
+            kwargs["max_episode_steps"] = cfg.max_episode_steps
+        return gym.make(cfg.id, render_mode=render_mode, **kwargs)
+
+    return make
+
+
+def make_vec_env(
+    cfg: EnvConfig,
+    seed: int | None = None,
+    num_envs: int | None = None,
+    training: bool = True,
+    render_mode: str | None = None,
+) -> gym.vector.VectorEnv:
+    """Build (and seed, when ``seed`` is given) the vector env described by ``cfg``.
+
+    ``training=False`` builds the evaluation flavour: Atari episodes span all lives.
+    """
+    check_env_id(cfg.id)
+    n = num_envs or cfg.num_envs
+    family = env_family(cfg.id)
+    if family == "mujoco":
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    spec = gym.registry[cfg.id]
+    mode = cfg.vectorization
+    if mode == "auto":
+        mode = "vector_entry_point" if spec.vector_entry_point is not None and render_mode is None else "sync"
+    try:
+        if mode == "vector_entry_point":
+            if spec.vector_entry_point is None:
+                raise RLStudyError(f"{cfg.id} has no vectorised implementation; use env.vectorization=sync")
+            kwargs = dict(cfg.kwargs)
+            if cfg.max_episode_steps is not None:
+                kwargs["max_episode_steps"] = cfg.max_episode_steps
+            envs = gym.make_vec(cfg.id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+        else:
+            thunk = (
+                _atari_thunk(cfg, training, render_mode) if family == "atari" else _thunk(cfg, render_mode)
+            )
+            cls = gym.vector.AsyncVectorEnv if mode == "async" else gym.vector.SyncVectorEnv
+            envs = cls([thunk for _ in range(n)])
+    except TypeError as e:
+        raise RLStudyError(f"cannot make {cfg.id} with env.kwargs={cfg.kwargs}: {e}") from None
+    if seed is not None:
+        envs.action_space.seed(seed)
+    return envs

@@ -1,0 +1,113 @@
+"""Returns and advantages: pure tensor functions over time-major (T, N) batches.
+
+Conventions (shared by every function here):
+- ``rewards[t]`` is the reward for the step taken at t; ``next_values[t]`` is V(s_{t+1}), the value of
+  the observation that step led to (for the last step of an episode, its final observation).
+- ``terminated[t]``: s_{t+1} is terminal, so nothing is bootstrapped from it (discount 0).
+- ``truncated[t]``: the episode was cut off at s_{t+1} (time limit); V(s_{t+1}) *is* bootstrapped, but
+  no return flows back across the episode boundary.
+So the per-step discount is ``gamma_t = gamma * (1 - terminated[t])`` and the recursion continues only
+while ``not (terminated[t] or truncated[t])``: bootstrapping is right by construction.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def _check(name: str, x: torch.Tensor, ndim: int = 2) -> None:
+    if x.ndim != ndim:
+        raise ValueError(f"{name} must have rank {ndim} (T, N), got shape {tuple(x.shape)}")
+
+
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    next_values: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimation (Schulman et al. 2016, https://arxiv.org/abs/1506.02438).
+
+    delta_t = r_t + gamma_t V(s_{t+1}) - V(s_t),   gamma_t = gamma * (1 - terminated_t)
+    A_t     = delta_t + gamma * lam * c_t * A_{t+1},   c_t = (1 - terminated_t)(1 - truncated_t),  A_T = 0
+    Returns (advantages, value targets = advantages + values), each (T, N).
+    Equivalently the lambda-return G_t = r_t + gamma_t [(1 - lam) V(s_{t+1}) + lam G_{t+1}] within an episode.
+    """
+    for name, x in (("rewards", rewards), ("values", values), ("next_values", next_values)):
+        _check(name, x)
+    _check("terminated", terminated)
+    _check("truncated", truncated)
+    not_term = 1.0 - terminated.float()
+    cont = not_term * (1.0 - truncated.float())
+    deltas = rewards + gamma * not_term * next_values - values
+    adv = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        running = deltas[t] + gamma * lam * cont[t] * running
+        adv[t] = running
+    return adv, adv + values
+
+
+def nstep(
+    rewards: torch.Tensor,
+    next_values: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    gamma: float,
+    n: int,
+) -> torch.Tensor:
+    """n-step bootstrapped returns, (T, N).
+
+    G_t = sum_{k<m} gamma^k r_{t+k} + gamma^m (1 - terminated_{t+m-1}) V(s_{t+m}),
+    where m <= n stops early at the end of an episode (terminated or truncated) or of the batch.
+    """
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    _check("rewards", rewards)
+    _check("next_values", next_values)
+    T = rewards.shape[0]
+    done = terminated.bool() | truncated.bool()
+    out = torch.empty_like(rewards)
+    for t in range(T):
+        ret = torch.zeros_like(rewards[0])
+        scale = torch.ones_like(rewards[0])
+        alive = torch.ones_like(rewards[0], dtype=torch.bool)
+        boot = torch.zeros_like(rewards[0])
+        for k in range(min(n, T - t)):
+            s = t + k
+            ret = ret + torch.where(alive, scale * rewards[s], 0.0)
+            last = alive & (done[s] | (k == min(n, T - t) - 1))
+            boot = torch.where(last, scale * gamma * (1.0 - terminated[s].float()) * next_values[s], boot)
+            scale = scale * gamma
+            alive = alive & ~done[s]
+        out[t] = ret + boot
+    return out
+
+
+def discounted(
+    rewards: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    gamma: float,
+    next_values: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Reward-to-go, (T, N): G_t = r_t + gamma_t G_{t+1} within an episode.
+
+    At a truncation (or the end of the batch) the tail is V(s_{t+1}) from ``next_values`` when given,
+    else 0 (Monte-Carlo REINFORCE). At a termination the tail is 0.
+    """
+    _check("rewards", rewards)
+    not_term = 1.0 - terminated.float()
+    cont = not_term * (1.0 - truncated.float())
+    tail = next_values if next_values is not None else torch.zeros_like(rewards)
+    out = torch.zeros_like(rewards)
+    running = tail[-1] * not_term[-1]
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        boot = tail[t] * not_term[t]
+        following = running if t < rewards.shape[0] - 1 else boot
+        running = rewards[t] + gamma * (cont[t] * following + (1.0 - cont[t]) * boot)
+        out[t] = running
+    return out

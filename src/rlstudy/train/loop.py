@@ -1,0 +1,216 @@
+"""The trainer: the only training loop, for on- and off-policy algorithms alike.
+
+The story, per iteration:
+  on-policy:  collect T steps x N envs -> add intrinsic reward -> update (returns inside) -> log
+  off-policy: step N envs -> store -> every train_freq steps after warm-up, `gradient_steps` updates
+then, for both: periodic evaluation, periodic checkpoint, progress display.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig
+from rlstudy.data.replay import ReplayBuffer
+from rlstudy.data.rollout import Rollout
+from rlstudy.io.logging import RunLogger
+from rlstudy.train.collect import Collector, Step
+from rlstudy.train.progress import ProgressDisplay
+
+if TYPE_CHECKING:
+    from rlstudy.agent import Agent
+
+
+class Trainer:
+    def __init__(self, agent: Agent) -> None:
+        self.agent = agent
+        cfg = agent.config
+        self.cfg = cfg
+        self.algo = agent.algo
+        self.collector = Collector(
+            agent.envs,
+            agent.device,
+            seed=cfg.train.seed,
+            env_actions=agent.algo.env_actions,
+            obs_norm=agent.obs_norm,
+            reward_scaler=agent.reward_scaler,
+            clip_reward=agent.is_atari and cfg.env.atari.clip_reward,
+        )
+        self.logger = RunLogger(agent.run_dir, cfg.log.tensorboard)
+        self.recent: deque[float] = deque(maxlen=cfg.log.return_window)
+        space = agent.envs.single_observation_space
+        obs_shape = tuple(space.shape or ())
+        obs_dtype = self.collector.obs.dtype
+        act_space = agent.envs.single_action_space
+        act_shape = tuple(act_space.shape or ())
+        act_dtype = torch.long if self.algo.discrete else torch.float32
+        if self.algo.on_policy:
+            assert isinstance(cfg.algo, OnPolicyConfig)
+            self.rollout = Rollout.allocate(
+                cfg.algo.n_steps,
+                agent.envs.num_envs,
+                obs_shape,
+                obs_dtype,
+                act_shape,
+                act_dtype,
+                agent.device,
+            )
+        else:
+            assert isinstance(cfg.algo, OffPolicyConfig)
+            self.off_cfg = cfg.algo
+            self.replay = ReplayBuffer(
+                cfg.algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, agent.device
+            )
+        self.running = False
+        self._clock = time.perf_counter()
+        self._sps_mark = (agent.global_step, self._clock)
+
+    # --- the loop ------------------------------------------------------------------------------
+    def run(self, until: int) -> None:
+        agent = self.agent
+        self.running = True
+        self._clock = time.perf_counter()
+        self._sps_mark = (agent.global_step, self._clock)
+        try:
+            with ProgressDisplay(until, agent.global_step, enabled=self.cfg.train.progress) as progress:
+                while agent.global_step < until and not agent.stop_requested:
+                    if self.algo.on_policy:
+                        self.on_policy_iteration()
+                    else:
+                        self.off_policy_step()
+                    self.maybe_evaluate()
+                    self.maybe_checkpoint()
+                    progress.show(agent.global_step, self.recent_mean())
+                progress.show(agent.global_step, self.recent_mean(), force=True)
+        finally:
+            agent.elapsed_before = self.wall_time()
+            self.running = False
+            self.logger.flush()
+
+    def on_policy_iteration(self) -> None:
+        r = self.rollout
+        for t in range(r.T):
+            s = self.collector.step(self.algo.act)
+            r.obs[t] = s.obs
+            r.actions[t] = s.actions
+            r.logp[t] = s.extras["logp"]
+            r.values[t] = s.extras["value"]
+            r.rewards[t] = s.rewards
+            r.terminated[t] = s.terminated
+            r.truncated[t] = s.truncated
+            r.valid[t] = s.valid
+            self.count(s)
+        r.finish(self.algo.value(self.collector.obs))  # type: ignore[attr-defined]
+        r.intrinsic.zero_()  # intrinsic methods write coef * r_int here (their own issue)
+        self.log_update(self.algo.update(r))
+
+    def off_policy_step(self) -> None:
+        agent, cfg = self.agent, self.off_cfg
+        warm = agent.global_step < cfg.learning_starts
+        policy = self.random_policy if warm else self.algo.act
+        before = agent.global_step
+        s = self.collector.step(policy)
+        if s.all_valid:
+            self.replay.add(s.obs, s.actions, s.rewards, s.next_obs, s.terminated, s.truncated)
+        else:
+            v = s.valid
+            self.replay.add(
+                s.obs[v], s.actions[v], s.rewards[v], s.next_obs[v], s.terminated[v], s.truncated[v]
+            )
+        self.count(s)
+        crossed = agent.global_step // cfg.train_freq > before // cfg.train_freq
+        if crossed and agent.global_step > cfg.learning_starts:
+            sums: dict[str, float] = {}
+            for _ in range(cfg.gradient_steps):
+                for k, x in self.algo.update(self.replay.sample(cfg.batch_size)).items():
+                    sums[k] = sums.get(k, 0.0) + x
+            self.log_update({k: x / cfg.gradient_steps for k, x in sums.items()})
+
+    def random_policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        return self.algo.random_actions(obs.shape[0]), {}
+
+    # --- bookkeeping ---------------------------------------------------------------------------
+    def wall_time(self) -> float:
+        """Training seconds of this run so far, over all sessions, evaluation time excluded."""
+        if not self.running:
+            return self.agent.elapsed_before
+        return self.agent.elapsed_before + (time.perf_counter() - self._clock)
+
+    def count(self, s: Step) -> None:
+        agent = self.agent
+        agent.global_step += self.collector.n
+        for ep in s.episodes:
+            agent.episodes += 1
+            self.recent.append(ep.ret)
+            self.logger.episode(
+                {
+                    "global_step": agent.global_step,
+                    "episode": agent.episodes,
+                    "env": ep.env,
+                    "wall_time_s": round(self.wall_time(), 4),
+                    "return": ep.ret,
+                    "length": ep.length,
+                }
+            )
+        self.algo.set_progress(agent.global_step, agent.episodes)
+
+    def log_update(self, terms: dict[str, float]) -> None:
+        agent = self.agent
+        agent.updates += 1
+        now = time.perf_counter()
+        step0, t0 = self._sps_mark
+        sps = (agent.global_step - step0) / max(now - t0, 1e-9)
+        self._sps_mark = (agent.global_step, now)
+        row: dict[str, Any] = {
+            "global_step": agent.global_step,
+            "update": agent.updates,
+            "wall_time_s": round(self.wall_time(), 4),
+            "sps": round(sps, 1),
+        }
+        row.update(terms)
+        self.logger.update(row)
+
+    def recent_mean(self) -> float | None:
+        return float(np.mean(self.recent)) if self.recent else None
+
+    def maybe_evaluate(self) -> None:
+        every = self.cfg.train.eval_every
+        agent = self.agent
+        if every is None or agent.global_step // every <= agent.evals_done:
+            return
+        agent.evals_done = agent.global_step // every
+        t0 = time.perf_counter()
+        result = agent.evaluate(self.cfg.train.eval_episodes, self.cfg.train.eval_deterministic, seed=None)
+        self._clock += time.perf_counter() - t0  # evaluation time is not training time
+        row = {"global_step": agent.global_step, "wall_time_s": round(self.wall_time(), 4)}
+        row.update(
+            {k: result[k] for k in ("mean_return", "std_return", "min_return", "max_return", "episodes")}
+        )
+        self.logger.evaluation(row)
+        self.logger.flush()
+        improved = agent.best_eval is None or result["mean_return"] > agent.best_eval
+        if improved:
+            agent.best_eval = result["mean_return"]
+            if self.cfg.checkpoint.save_best:
+                agent.save("best")
+        target = self.cfg.train.stop_at_return
+        if target is not None and result["mean_return"] >= target:
+            agent.stop_requested = True
+            agent.reached_target_at = agent.global_step
+
+    def maybe_checkpoint(self) -> None:
+        every = self.cfg.checkpoint.every_steps
+        agent = self.agent
+        if every is None or agent.global_step // every <= agent.checkpoints_done:
+            return
+        agent.checkpoints_done = agent.global_step // every
+        self.logger.flush()
+        agent.save(f"step_{agent.global_step}")
+
+    def close(self) -> None:
+        self.logger.close()

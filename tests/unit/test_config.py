@@ -1,0 +1,101 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from rlstudy.config.load import build_config, parse_override, presets
+from rlstudy.errors import ConfigError, RLStudyError
+
+
+def test_defaults_are_zoo_tuned_for_cartpole_ppo() -> None:
+    cfg = build_config("ppo", "CartPole-v1")
+    assert cfg.algo.n_steps == 32 and cfg.algo.batch_size == 256 and cfg.algo.epochs == 20
+    assert cfg.algo.lr == "lin_0.001" and cfg.env.num_envs == 8
+
+
+def test_unknown_key_suggests_nearest() -> None:
+    with pytest.raises(ConfigError, match=r"algo\.gama.*did you mean 'gamma'"):
+        build_config("ppo", "CartPole-v1", overrides=["algo.gama=0.9"])
+    with pytest.raises(ConfigError, match=r"train\.total_step\b.*'total_steps'"):
+        build_config("dqn", "CartPole-v1", overrides=["train.total_step=10"])
+    with pytest.raises(ConfigError, match=r"unknown config key trian.*'train'"):
+        build_config("ppo", "CartPole-v1", config={"trian": {"seed": 1}})
+    # a key valid for another algorithm is unknown for this one
+    with pytest.raises(ConfigError, match=r"algo\.epsilon"):
+        build_config("ppo", "CartPole-v1", overrides=["algo.epsilon.end=0.1"])
+
+
+def test_type_and_range_errors_name_the_field() -> None:
+    with pytest.raises(ConfigError, match=r"algo\.gamma: .*less than or equal to 1"):
+        build_config("ppo", "CartPole-v1", overrides=["algo.gamma=1.5"])
+    with pytest.raises(ConfigError, match=r"env\.num_envs: .*integer"):
+        build_config("ppo", "CartPole-v1", overrides=["env.num_envs=many"])
+    with pytest.raises(ConfigError, match=r"algo\.lr: .*lin_3e-4"):
+        build_config("ppo", "CartPole-v1", overrides=["algo.lr=fast"])
+    with pytest.raises(ConfigError, match=r"algo\.epsilon\.schedule"):
+        build_config("dqn", "CartPole-v1", overrides=["algo.epsilon.schedule=cosine"])
+
+
+def test_yaml_then_set_merge(tmp_path: Path) -> None:
+    f = tmp_path / "run.yaml"
+    f.write_text(
+        "algo:\n  name: ppo\n  clip: 0.3\n  gamma: 0.9\nenv:\n  id: CartPole-v1\ntrain:\n  seed: 4\n"
+    )
+    cfg = build_config(config=f, overrides=["algo.gamma=0.95", "algo.net.hidden=[32, 32]"])
+    assert cfg.algo.name == "ppo" and cfg.env.id == "CartPole-v1"
+    assert cfg.algo.clip == 0.3  # from the file, over the tuned default lin_0.2
+    assert cfg.algo.gamma == 0.95  # --set wins over the file
+    assert cfg.algo.net.hidden == [32, 32]
+    assert cfg.train.seed == 4
+    assert cfg.algo.n_steps == 32  # tuned default kept where nothing overrides it
+    # explicit flags win over the file
+    assert build_config(config=f, seed=9).train.seed == 9
+
+
+def test_missing_file_and_bad_yaml(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="config file not found: .*nope.yaml"):
+        build_config("ppo", "CartPole-v1", config=tmp_path / "nope.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("algo: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        build_config("ppo", "CartPole-v1", config=bad)
+
+
+def test_set_syntax() -> None:
+    assert parse_override("a.b=1e-3") == {"a": {"b": "1e-3"}}
+    assert parse_override("x=true") == {"x": True}
+    with pytest.raises(ConfigError, match="KEY=VALUE"):
+        parse_override("algo.lr")
+
+
+def test_unknown_algorithm_and_env() -> None:
+    with pytest.raises(ConfigError, match="unknown algorithm 'ppp'.*'ppo'"):
+        build_config("ppp", "CartPole-v1")
+    with pytest.raises(RLStudyError, match="unknown environment id 'CartPol-v1'.*'CartPole-v1'"):
+        build_config("ppo", "CartPol-v1")
+
+
+def test_thesis_preset_values() -> None:
+    assert "thesis" in presets()
+    dqn = build_config("dqn", "ALE/SpaceInvaders-v5", config="thesis")
+    assert dqn.algo.tau == 0.001 and dqn.algo.buffer_size == 1000 and dqn.algo.batch_size == 32
+    assert dqn.algo.epsilon.schedule == "exponential" and dqn.algo.epsilon.end == 0.1
+    assert dqn.algo.epsilon.decay == 0.995 and dqn.env.max_episode_steps == 1000
+    assert dqn.algo.lr == 1e-3 and dqn.algo.adam_eps == 1e-3 and dqn.algo.max_grad_norm == 0.5
+    assert dqn.algo.net.cnn == "thesis"
+    ppo = build_config("ppo", "ALE/SpaceInvaders-v5", config="thesis")
+    assert ppo.algo.clip == 0.1 and ppo.algo.n_steps == 10 and ppo.env.num_envs == 4
+    assert ppo.algo.n_steps * ppo.env.num_envs // ppo.algo.batch_size == 4  # 4 minibatches
+    assert ppo.algo.ent_coef == 0.01 and ppo.algo.vf_coef == 0.5 and ppo.algo.gamma == 0.99
+
+
+def test_resolved_config_roundtrips_through_yaml(tmp_path: Path) -> None:
+    from rlstudy.config.load import dump_config, load_run_config
+
+    cfg = build_config("dqn", "CartPole-v1", overrides=["algo.double=true"])
+    f = tmp_path / "config.yaml"
+    f.write_text(dump_config(cfg))
+    again = load_run_config(f)
+    assert again == cfg
+    assert again.algo.double is True and again.algo.target_update_interval == 10
