@@ -43,8 +43,8 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "cartpole.json"
 
 
 def periodic_eval_seed(seed: int) -> int:
-    """Seed of SB3's periodic-evaluation env (rlstudy seeds its own: 10_000 + 1_000 * seed + eval index)."""
-    return 10_000 + 1_000 * seed
+    """Seed of SB3's periodic-evaluation env (rlstudy seeds its own with rlstudy.analysis.evaluate.eval_seed)."""
+    return (seed + 1) * 100_003
 
 
 def final_eval_seed(seed: int) -> int:
@@ -122,7 +122,7 @@ def run_rlstudy(algo: str, seed: int, budget: int, device: str) -> dict[str, Any
         )
         try:
             agent.train(budget)
-            train_s = float(agent.elapsed_before)
+            train_s = float(agent.train_seconds)
             reached_at = agent.reached_target_at
             steps_done = int(agent.global_step)
             with open(agent.run_dir / "evals.csv", newline="") as f:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import random
 from pathlib import Path
 from typing import Any
 
@@ -12,16 +11,17 @@ import numpy as np
 import torch
 
 from rlstudy.algos import ALGORITHMS
-from rlstudy.analysis.evaluate import run_episodes
+from rlstudy.analysis.evaluate import eval_seed, run_episodes
 from rlstudy.config.defaults import is_atari
 from rlstudy.config.load import build_config, dump_config, load_run_config
 from rlstudy.config.schema import RunConfig
 from rlstudy.data.normalize import ObsNormalizer, RewardScaler
 from rlstudy.envs.factory import make_vec_env
 from rlstudy.errors import RLStudyError
-from rlstudy.io.checkpoint import find_checkpoint, load_checkpoint, prune, save_checkpoint
+from rlstudy.io.checkpoint import load_arrays, load_checkpoint, load_newest, prune, save_checkpoint
 from rlstudy.io.run_dir import default_run_dir, prepare_run_dir
 from rlstudy.nets.heads import is_image_space
+from rlstudy.seeding import rng_state, seed_everything
 
 __version__ = "0.1.0"
 
@@ -34,30 +34,6 @@ def resolve_device(name: str) -> torch.device:
             "--device cuda was asked for but no CUDA device is available; use --device auto or cpu"
         )
     return torch.device(name)
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
-
-
-def rng_state() -> dict[str, Any]:
-    np_state: Any = np.random.get_state()
-    return {
-        "python": random.getstate(),
-        "numpy": {"key": torch.as_tensor(np_state[1].astype(np.int64)), "pos": int(np_state[2])},
-        "torch": torch.get_rng_state(),
-        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
-    }
-
-
-def set_rng_state(s: dict[str, Any]) -> None:
-    random.setstate(tuple(v if not isinstance(v, list) else tuple(v) for v in s["python"]))
-    np.random.set_state(("MT19937", s["numpy"]["key"].numpy().astype(np.uint32), s["numpy"]["pos"], 0, 0.0))
-    torch.set_rng_state(s["torch"])
-    if s.get("cuda") and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(s["cuda"])
 
 
 class Agent:
@@ -94,11 +70,14 @@ class Agent:
         self.updates = 0
         self.evals_done = 0
         self.checkpoints_done = 0
-        self.elapsed_before = 0.0
+        self.train_seconds = 0.0
         self.best_eval: float | None = None
         self.stop_requested = False
         self.reached_target_at: int | None = None
+        self.stop_signal: int | None = None
+        self.episode_checkpoints_done = 0
         self._trainer: Any = None
+        self._resume: dict[str, Any] | None = None
         self._eval_envs: gym.vector.VectorEnv | None = None
         if fresh:
             (self.run_dir / "config.yaml").write_text(dump_config(config))
@@ -106,17 +85,25 @@ class Agent:
     # --- training ------------------------------------------------------------------------------
     def train(self, steps: int | None = None, until: int | None = None) -> Agent:
         """Train for ``steps`` more environment steps, or until ``until`` in total (default: the
-        planned ``train.total_steps``). Ends with a checkpoint ``final`` that evaluation loads."""
+        planned ``train.total_steps``). A total beyond the plan becomes the new plan (schedules then
+        anneal over it, and config.yaml records it). Ends with a checkpoint: ``final`` when the target
+        is reached, ``step_N`` when a signal stopped training early."""
         from rlstudy.train.loop import Trainer
 
         target = until if until is not None else (self.global_step + steps if steps is not None else None)
         if target is None:
             target = self.config.train.total_steps
+        if target > self.config.train.total_steps:
+            self.config.train.total_steps = target
+            self.algo.total_steps = target
+            (self.run_dir / "config.yaml").write_text(dump_config(self.config))
         if self._trainer is None:
-            self._trainer = Trainer(self)
+            self._trainer = Trainer(self, resume=self._resume)
+            self._resume = None
         self.stop_requested = False
+        self.stop_signal = None
         self._trainer.run(target)
-        self.save("final")
+        self.save("final" if self.stop_signal is None else f"step_{self.global_step}")
         return self
 
     # --- acting --------------------------------------------------------------------------------
@@ -147,7 +134,7 @@ class Agent:
                 self._eval_envs.close()
             self._eval_envs = make_vec_env(self.config.env, num_envs=n, training=False)
         if seed is None:
-            seed = 10_000 + 1_000 * self.config.train.seed + self.evals_done
+            seed = eval_seed(self.config.train.seed, 0)
 
         def act(obs: torch.Tensor) -> torch.Tensor:
             return self.algo.act(obs, deterministic=deterministic)[0]
@@ -171,10 +158,14 @@ class Agent:
                 "updates": self.updates,
                 "evals_done": self.evals_done,
                 "checkpoints_done": self.checkpoints_done,
-                "elapsed_s": self._trainer.wall_time() if self._trainer is not None else self.elapsed_before,
+                "episode_checkpoints_done": self.episode_checkpoints_done,
+                "elapsed_s": self._trainer.wall_time() if self._trainer is not None else self.train_seconds,
                 "best_eval": self.best_eval,
             },
-            "rng": rng_state(),
+            "rng": rng_state() if self._resume is None else self._resume["rng"],
+            "trainer": self._trainer.state_dict()
+            if self._trainer is not None
+            else (self._resume or {}).get("trainer"),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -189,9 +180,16 @@ class Agent:
         self.updates = int(c["updates"])
         self.evals_done = int(c["evals_done"])
         self.checkpoints_done = int(c["checkpoints_done"])
-        self.elapsed_before = float(c["elapsed_s"])
+        self.episode_checkpoints_done = int(c.get("episode_checkpoints_done", 0))
+        self.train_seconds = float(c["elapsed_s"])
         self.best_eval = None if c.get("best_eval") is None else float(c["best_eval"])
-        set_rng_state(state["rng"])
+        # The envs, the collector, the replay buffer and the RNG states are restored when training
+        # resumes (Trainer), so evaluating or predicting after load never perturbs the resumed run.
+        self._resume = {
+            "trainer": state.get("trainer"),
+            "rng": state["rng"],
+            "arrays": state.get("arrays", {}),
+        }
 
     def save(self, tag: str = "final") -> Path:
         """Write checkpoint RUN_DIR/checkpoints/<tag> (atomically) and return its path."""
@@ -204,7 +202,11 @@ class Agent:
             "rlstudy_version": __version__,
         }
         folder = self.run_dir / "checkpoints"
-        path = save_checkpoint(folder, tag, self.state_dict(), meta)
+        if self._trainer is not None:
+            arrays = self._trainer.arrays()
+        else:
+            arrays = (self._resume or {}).get("arrays", {})
+        path = save_checkpoint(folder, tag, self.state_dict(), meta, arrays)
         prune(folder, self.config.checkpoint.keep)
         return path
 
@@ -252,27 +254,47 @@ def create(
     return Agent(cfg, path)
 
 
-def load(path: str | Path, device: str | None = None) -> Agent:
-    """The newest complete checkpoint of a run (or the checkpoint folder given) as an Agent."""
+def load(path: str | Path, device: str | None = None, quiet: bool | None = None) -> Agent:
+    """A run's newest complete checkpoint (or the checkpoint folder given) as an Agent.
+
+    ``agent.train(until=TOTAL)`` then continues the run exactly where the checkpoint left it.
+    A broken newest checkpoint is skipped with a warning in favour of the one before.
+    """
     p = Path(path)
     if not p.exists():
         raise RLStudyError(f"no such run directory or checkpoint: {p}")
     if (p / "meta.json").exists():
-        ckpt, run_dir = p, p.parent.parent
+        run_dir = p.parent.parent
+        state, meta = load_checkpoint(p, map_location="cpu")
+        ckpt = p
     else:
         run_dir = p
         if not (run_dir / "config.yaml").exists():
             raise RLStudyError(f"{run_dir} is not a run directory (no config.yaml)")
-        ckpt = find_checkpoint(run_dir)
+        ckpt, state, meta = load_newest(run_dir, map_location="cpu")
     cfg = load_run_config(run_dir / "config.yaml")
-    if device is not None:
-        cfg.train.device = device  # type: ignore[assignment]
-    agent = Agent(cfg, run_dir, fresh=False)
-    state, meta = load_checkpoint(ckpt, map_location=agent.device)
     if meta.get("algo") != cfg.algo.name or meta.get("env_id") != cfg.env.id:
         raise RLStudyError(
             f"checkpoint {ckpt} is for {meta.get('algo')} on {meta.get('env_id')}, "
             f"but the run is {cfg.algo.name} on {cfg.env.id}"
         )
+    if device is not None:
+        cfg.train.device = device  # type: ignore[assignment]
+    if quiet is not None:
+        cfg.train.progress = not quiet
+    agent = Agent(cfg, run_dir, fresh=False)
+    state = _to_device(state, agent.device)
+    state["arrays"] = load_arrays(ckpt)
     agent.load_state_dict(state)
     return agent
+
+
+def _to_device(x: Any, device: torch.device) -> Any:
+    """Network and optimizer tensors go to the agent's device; RNG and env states stay on the CPU."""
+    if isinstance(x, dict):
+        return {k: (v if k in ("rng", "trainer") else _to_device(v, device)) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_to_device(v, device) for v in x]
+    if isinstance(x, torch.Tensor):
+        return x.to(device)
+    return x

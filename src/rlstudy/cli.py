@@ -7,8 +7,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import warnings
 from pathlib import Path
+from typing import Any
 
 from rlstudy.errors import RLStudyError
 
@@ -35,7 +38,20 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--device", choices=["auto", "cpu", "cuda"])
     t.add_argument("--run-dir", help="where to write the run (default runs/<algo>-<env>-s<seed>-<time>)")
     t.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
+    t.add_argument("--resume", action="store_true", help="continue the run in --run-dir if there is one")
+    t.add_argument("--checkpoint-every", type=int, metavar="STEPS", help="autosave every STEPS env steps")
+    t.add_argument("--keep-checkpoints", type=int, metavar="K", help="periodic checkpoints kept (default 3)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    r = sub.add_parser("resume", help="continue a run from its newest complete checkpoint")
+    r.add_argument("run_dir")
+    r.add_argument(
+        "--until",
+        type=int,
+        metavar="TOTAL_STEPS",
+        help="train to this total instead of the planned one (a larger total improves the agent)",
+    )
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
 
     e = sub.add_parser("evaluate", help="evaluate a run's newest checkpoint on raw scores")
     e.add_argument("run_dir", help="run directory or checkpoint folder")
@@ -54,14 +70,42 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _run(agent: Any, until: int | None) -> int:
+    """Train, save, and report how training ended (the last line printed is the run directory)."""
+    try:
+        agent.train(until=until)
+    finally:
+        agent.close()
+    if agent.stop_signal is not None:
+        name = signal.Signals(agent.stop_signal).name
+        print(
+            f"stopped by {name} at step {agent.global_step}; checkpoint saved. "
+            f"Continue with: rlstudy resume {agent.run_dir}",
+            file=sys.stderr,
+        )
+        print(agent.run_dir)
+        return 128 + agent.stop_signal
+    if agent.reached_target_at is not None:
+        print(f"reached train.stop_at_return at step {agent.reached_target_at}", file=sys.stderr)
+    print(agent.run_dir)
+    return 0
+
+
 def _train(args: argparse.Namespace) -> int:
     import rlstudy
 
+    if args.resume and args.run_dir and (Path(args.run_dir) / "config.yaml").exists():
+        return _run(rlstudy.load(args.run_dir, quiet=args.quiet or None), None)
+    overrides = list(args.overrides)
+    if args.checkpoint_every is not None:
+        overrides.append(f"checkpoint.every_steps={args.checkpoint_every}")
+    if args.keep_checkpoints is not None:
+        overrides.append(f"checkpoint.keep={args.keep_checkpoints}")
     agent = rlstudy.create(
         args.algo,
         args.env_id,
         config=args.config,
-        overrides=args.overrides,
+        overrides=overrides,
         seed=args.seed,
         device=args.device,
         run_dir=args.run_dir,
@@ -70,19 +114,17 @@ def _train(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         overwrite=args.overwrite,
     )
-    try:
-        agent.train()
-        if agent.reached_target_at is not None:
-            print(f"reached train.stop_at_return at step {agent.reached_target_at}", file=sys.stderr)
-    except KeyboardInterrupt:
-        path = agent.save(f"step_{agent.global_step}")
-        print(f"interrupted at step {agent.global_step}; checkpoint saved in {path}", file=sys.stderr)
-        print(agent.run_dir)
-        return 130
-    finally:
+    return _run(agent, None)
+
+
+def _resume(args: argparse.Namespace) -> int:
+    import rlstudy
+
+    agent = rlstudy.load(args.run_dir, quiet=args.quiet or None)
+    if args.until is not None and args.until < agent.global_step:
         agent.close()
-    print(agent.run_dir)
-    return 0
+        raise RLStudyError(f"--until {args.until} is below the checkpoint's step {agent.global_step}")
+    return _run(agent, args.until)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
@@ -138,7 +180,8 @@ def _list(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handlers = {"train": _train, "evaluate": _evaluate, "plot": _plot, "list": _list}
+    warnings.formatwarning = lambda msg, cat, *a, **k: f"rlstudy: warning: {msg}\n"  # one line, no source
+    handlers = {"train": _train, "resume": _resume, "evaluate": _evaluate, "plot": _plot, "list": _list}
     try:
         return handlers[args.command](args)
     except RLStudyError as e:

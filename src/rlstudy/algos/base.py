@@ -119,13 +119,14 @@ class Algorithm(ABC):
         return torch.optim.Adam(params, lr=self.scheduled(cfg.lr), eps=cfg.adam_eps, fused=True)
 
     @staticmethod
-    def clip_and_step(optimizer: torch.optim.Optimizer, params: Any, max_norm: float | None) -> float:
+    def clip_and_step(optimizer: torch.optim.Optimizer, params: Any, max_norm: float | None) -> torch.Tensor:
+        """Clip the global gradient norm (when set), step, and return the pre-clip norm (a tensor: no sync)."""
         if max_norm is not None:
             norm = torch.nn.utils.clip_grad_norm_(params, max_norm, foreach=True)
         else:
             norm = torch.zeros(())
         optimizer.step()
-        return float(norm)
+        return norm
 
     # --- state ---------------------------------------------------------------------------------
     @abstractmethod

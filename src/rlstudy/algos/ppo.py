@@ -7,6 +7,7 @@ Discrete actions: categorical policy. Box actions: diagonal Gaussian with a stat
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
@@ -19,6 +20,7 @@ from rlstudy.config.schema import OnPolicyConfig, Schedule, check_schedule
 from rlstudy.data.rollout import Rollout
 from rlstudy.nets.cnn import ImageEncoder
 from rlstudy.nets.heads import (
+    categorical_logp,
     categorical_logp_entropy,
     categorical_sample,
     gaussian_logp_entropy,
@@ -145,9 +147,10 @@ class PPO(Algorithm):
             pi, value = self.policy(obs)
             if self.discrete:
                 actions = pi.argmax(-1) if deterministic else categorical_sample(pi)
+                logp = categorical_logp(pi, actions)
             else:
                 actions = pi if deterministic else pi + torch.randn_like(pi) * self.policy.log_std.exp()
-            logp, _ = self.policy.logp_entropy(pi, actions)
+                logp, _ = gaussian_logp_entropy(pi, self.policy.log_std, actions)
         return actions, {"logp": logp, "value": value}
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
@@ -173,28 +176,23 @@ class PPO(Algorithm):
         obs, actions, old_logp = flat(rollout.obs), flat(rollout.actions), flat(rollout.logp)
         old_values, adv, ret = flat(rollout.values), flat(adv), flat(ret)
         n = obs.shape[0]
+        data = (obs, actions, old_logp, old_values, adv, ret)
         sums: dict[str, torch.Tensor] = {}
         count = 0
         stop = False
         for _ in range(cfg.epochs):
-            perm = torch.randperm(n, device=self.device)
-            for start in range(0, n, cfg.batch_size):
-                mb = perm[start : start + cfg.batch_size]
-                pi, value = self.policy(obs[mb])
-                new_logp, entropy = self.policy.logp_entropy(pi, actions[mb])
-                mb_adv = adv[mb]
-                if cfg.normalize_advantage and mb.numel() > 1:
-                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+            if n <= cfg.batch_size:  # one minibatch holds the whole rollout: no shuffle or gather needed
+                batches: Iterable[tuple[torch.Tensor, ...]] = (data,)
+            else:
+                perm = torch.randperm(n, device=self.device)
+                batches = (tuple(x[mb] for x in data) for mb in perm.split(cfg.batch_size))
+            for b_obs, b_act, b_logp, b_value, b_adv, b_ret in batches:
+                pi, value = self.policy(b_obs)
+                new_logp, entropy = self.policy.logp_entropy(pi, b_act)
+                if cfg.normalize_advantage and b_adv.numel() > 1:
+                    b_adv = (b_adv - b_adv.mean()) / (b_adv.std() + 1e-8)
                 terms = ppo_loss(
-                    new_logp,
-                    old_logp[mb],
-                    mb_adv,
-                    value,
-                    old_values[mb],
-                    ret[mb],
-                    entropy,
-                    clip,
-                    cfg.clip_value,
+                    new_logp, b_logp, b_adv, value, b_value, b_ret, entropy, clip, cfg.clip_value
                 )
                 loss = (
                     terms["loss_policy"]
@@ -203,14 +201,12 @@ class PPO(Algorithm):
                 )
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                terms["grad_norm"] = torch.as_tensor(
-                    self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
-                )
+                terms["grad_norm"] = self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
                 for k, v in terms.items():
-                    sums[k] = sums.get(k, 0.0) + v.detach()
+                    sums[k] = sums[k] + v.detach() if k in sums else v.detach()
                 count += 1
-                if cfg.target_kl is not None and terms["approx_kl"] > 1.5 * cfg.target_kl:
-                    stop = True
+                if cfg.target_kl is not None and float(terms["approx_kl"]) > 1.5 * cfg.target_kl:
+                    stop = True  # the policy moved too far from the one that collected the rollout
                     break
             if stop:
                 break

@@ -10,6 +10,11 @@ import numpy as np
 import torch
 
 
+def eval_seed(seed: int, k: int) -> int:
+    """Seed of the evaluation env: k = 0 for on-demand evaluations, k >= 1 for the k-th periodic one."""
+    return (seed + 1) * 100_003 + k
+
+
 @dataclass
 class EvalResult:
     returns: list[float]

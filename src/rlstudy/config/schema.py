@@ -170,8 +170,12 @@ class LogConfig(Strict):
 class CheckpointConfig(Strict):
     every_steps: int | None = Field(None, ge=1)
     """Save a checkpoint every this many environment steps; null saves only the final one."""
+    every_episodes: int | None = Field(None, ge=1)
+    """Also save a checkpoint every this many finished training episodes; null disables."""
     keep: int = Field(3, ge=1)
     """Periodic checkpoints kept (the final one is always kept)."""
+    save_replay: bool = True
+    """Off-policy: store the replay buffer in each checkpoint (.npy files), so resume is exact."""
     save_best: bool = True
     """Also keep the checkpoint with the best periodic evaluation as checkpoints/best."""
 

@@ -108,21 +108,21 @@ class ReplayBuffer:
             intrinsic=torch.zeros(batch_size, device=self.device),
         )
 
-    def state_dict(self) -> dict[str, torch.Tensor | int]:
-        n = self.size
-        return {
-            "obs": self.obs[:n].clone(),
-            "next_obs": self.next_obs[:n].clone(),
-            "actions": self.actions[:n].clone(),
-            "rewards": self.rewards[:n].clone(),
-            "terminated": self.terminated[:n].clone(),
-            "truncated": self.truncated[:n].clone(),
-            "pos": self.pos,
-            "size": self.size,
-        }
+    FIELDS = ("obs", "next_obs", "actions", "rewards", "terminated", "truncated")
 
-    def load_state_dict(self, state: dict) -> None:
-        n = int(state["size"])
-        for name in ("obs", "next_obs", "actions", "rewards", "terminated", "truncated"):
-            getattr(self, name)[:n] = state[name].to(self.device)
-        self.pos, self.size = int(state["pos"]), n
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The filled part of the buffer as numpy arrays (saved as .npy files in a checkpoint)."""
+        n = self.size
+        return {f"replay_{name}": getattr(self, name)[:n].cpu().numpy() for name in self.FIELDS}
+
+    def position(self) -> dict[str, int]:
+        return {"pos": self.pos, "size": self.size}
+
+    def load(self, arrays: dict[str, np.ndarray], position: dict[str, int]) -> None:
+        n = int(position["size"])
+        for name in self.FIELDS:
+            data = torch.from_numpy(arrays[f"replay_{name}"])
+            if data.shape[0] != n:
+                raise RLStudyError(f"replay file replay_{name}.npy holds {data.shape[0]} rows, expected {n}")
+            getattr(self, name)[:n] = data.to(self.device)
+        self.pos, self.size = int(position["pos"]), n

@@ -106,7 +106,10 @@ def make_vec_env(
     spec = gym.registry[cfg.id]
     mode = cfg.vectorization
     if mode == "auto":
-        mode = "vector_entry_point" if spec.vector_entry_point is not None and render_mode is None else "sync"
+        # ALE's own vector env (AtariVectorEnv) preprocesses by its own settings; until those are
+        # mapped from env.atari, Atari uses the Gymnasium wrapper path.
+        native = spec.vector_entry_point is not None and render_mode is None and family != "atari"
+        mode = "vector_entry_point" if native else "sync"
     try:
         if mode == "vector_entry_point":
             if spec.vector_entry_point is None:

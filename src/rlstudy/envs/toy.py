@@ -37,6 +37,13 @@ class CounterEnv(gym.Env):
         self.ends_by_termination = bool(self.np_random.integers(0, 2))
         return self._obs(), {}
 
+    def get_state(self) -> dict[str, Any]:
+        return {"episode": self.episode, "t": self.t, "length": self.length, "term": self.ends_by_termination}
+
+    def set_state(self, s: dict[str, Any]) -> None:
+        self.episode, self.t, self.length = int(s["episode"]), int(s["t"]), int(s["length"])
+        self.ends_by_termination = bool(s["term"])
+
     def step(self, action: Any):
         self.t += 1
         end = self.t >= self.length

@@ -69,10 +69,42 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-class RunLogger:
-    """All of a run's logs; TensorBoard is optional (``log.tensorboard``)."""
+LOG_FILES = ("episodes.csv", "updates.csv", "evals.csv")
 
-    def __init__(self, run_dir: Path, tensorboard: bool) -> None:
+
+def truncate_logs(run_dir: Path, step: int) -> None:
+    """Drop rows logged after ``step`` (and any half-written last row), so a resumed run neither
+    duplicates nor orphans a row. Each file is rewritten to a temp file and renamed."""
+    for name in LOG_FILES:
+        path = run_dir / name
+        if not path.exists():
+            continue
+        with path.open(newline="") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            rows = []
+            for row in reader:
+                if header is None or len(row) != len(header):
+                    continue
+                try:
+                    if int(row[0]) <= step:
+                        rows.append(row)
+                except ValueError:
+                    continue
+        tmp = path.with_suffix(".csv.tmp")
+        with tmp.open("w", newline="") as f:
+            w = csv.writer(f)
+            if header:
+                w.writerow(header)
+            w.writerows(rows)
+        tmp.replace(path)
+
+
+class RunLogger:
+    """All of a run's logs; TensorBoard is optional (``log.tensorboard``). ``purge_step`` (on resume)
+    drops TensorBoard events from that step on."""
+
+    def __init__(self, run_dir: Path, tensorboard: bool, purge_step: int | None = None) -> None:
         self.episodes = CsvLog(run_dir / "episodes.csv", EPISODE_FIELDS)
         self.updates = CsvLog(run_dir / "updates.csv", None)
         self.evals = CsvLog(run_dir / "evals.csv", EVAL_FIELDS)
@@ -80,7 +112,7 @@ class RunLogger:
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
 
-            self.tb = SummaryWriter(str(run_dir / "tb"))
+            self.tb = SummaryWriter(str(run_dir / "tb"), purge_step=purge_step)
 
     def episode(self, row: dict[str, Any]) -> None:
         self.episodes.write(row)

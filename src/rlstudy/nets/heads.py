@@ -55,6 +55,11 @@ def categorical_sample(logits: torch.Tensor) -> torch.Tensor:
     return torch.argmax(logits - torch.log(-torch.log(u)), dim=-1)
 
 
+def categorical_logp(logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """log pi(a|s) alone, shape (B,) (acting needs no entropy)."""
+    return torch.log_softmax(logits, dim=-1).gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
+
+
 def categorical_logp_entropy(
     logits: torch.Tensor, actions: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:

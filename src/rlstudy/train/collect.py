@@ -64,11 +64,30 @@ class Collector:
         self.reward_scaler = reward_scaler
         self.clip_reward = clip_reward
         self.update_stats = update_stats
-        obs, _ = envs.reset(seed=seed)
+        self.reset(seed)
+
+    def reset(self, seed: int | None) -> None:
+        """Start fresh episodes in every env."""
+        obs, _ = self.envs.reset(seed=seed)
         self.obs = self._prepare(obs)
         self.resetting = np.zeros(self.n, dtype=bool)
         self.ep_return = np.zeros(self.n, dtype=np.float64)
         self.ep_length = np.zeros(self.n, dtype=np.int64)
+
+    def state_dict(self) -> dict:
+        """The episodes in flight as the collector sees them (the envs' own state is captured apart)."""
+        return {
+            "obs": self.obs.clone(),
+            "resetting": self.resetting.copy(),
+            "ep_return": self.ep_return.copy(),
+            "ep_length": self.ep_length.copy(),
+        }
+
+    def load_state_dict(self, s: dict) -> None:
+        self.obs = s["obs"].to(self.device)
+        self.resetting = np.asarray(s["resetting"], dtype=bool).copy()
+        self.ep_return = np.asarray(s["ep_return"], dtype=np.float64).copy()
+        self.ep_length = np.asarray(s["ep_length"], dtype=np.int64).copy()
 
     def _prepare(self, obs: np.ndarray) -> torch.Tensor:
         t = torch.as_tensor(obs, device=self.device)

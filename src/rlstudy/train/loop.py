@@ -8,17 +8,25 @@ then, for both: periodic evaluation, periodic checkpoint, progress display.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+import warnings
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
+from rlstudy.analysis.evaluate import eval_seed
 from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig
 from rlstudy.data.replay import ReplayBuffer
 from rlstudy.data.rollout import Rollout
-from rlstudy.io.logging import RunLogger
+from rlstudy.envs.state import capture as capture_envs
+from rlstudy.envs.state import restore as restore_envs
+from rlstudy.io.checkpoint import decode, encode
+from rlstudy.io.logging import RunLogger, truncate_logs
+from rlstudy.seeding import set_rng_state
 from rlstudy.train.collect import Collector, Step
 from rlstudy.train.progress import ProgressDisplay
 
@@ -27,7 +35,9 @@ if TYPE_CHECKING:
 
 
 class Trainer:
-    def __init__(self, agent: Agent) -> None:
+    def __init__(self, agent: Agent, resume: dict[str, Any] | None = None) -> None:
+        """``resume``: what a checkpoint holds beyond the agent (trainer state, RNG, arrays); the
+        trainer then continues that run exactly: logs cut back to the checkpoint, envs restored."""
         self.agent = agent
         cfg = agent.config
         self.cfg = cfg
@@ -41,7 +51,10 @@ class Trainer:
             reward_scaler=agent.reward_scaler,
             clip_reward=agent.is_atari and cfg.env.atari.clip_reward,
         )
-        self.logger = RunLogger(agent.run_dir, cfg.log.tensorboard)
+        if resume is not None:
+            truncate_logs(agent.run_dir, agent.global_step)
+        purge = agent.global_step + 1 if resume is not None else None
+        self.logger = RunLogger(agent.run_dir, cfg.log.tensorboard, purge_step=purge)
         self.recent: deque[float] = deque(maxlen=cfg.log.return_window)
         space = agent.envs.single_observation_space
         obs_shape = tuple(space.shape or ())
@@ -69,10 +82,50 @@ class Trainer:
         self.running = False
         self._clock = time.perf_counter()
         self._sps_mark = (agent.global_step, self._clock)
+        if resume is not None:
+            self.load_state_dict(resume)
+
+    # --- state ---------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """The episodes in flight: collector, environments (None where they cannot be captured),
+        the replay position and the recent returns. Replay contents go to ``arrays()``."""
+        return {
+            "collector": encode(self.collector.state_dict()),
+            "envs": encode(capture_envs(self.agent.envs)),
+            "replay": None
+            if self.algo.on_policy or not self.cfg.checkpoint.save_replay
+            else self.replay.position(),
+            "recent": list(self.recent),
+        }
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        if self.algo.on_policy or not self.cfg.checkpoint.save_replay:
+            return {}
+        return self.replay.arrays()
+
+    def load_state_dict(self, resume: dict[str, Any]) -> None:
+        state: dict[str, Any] | None = resume.get("trainer")
+        envs_state = None if state is None else decode(state["envs"])
+        if state is not None and envs_state is not None:
+            restore_envs(self.agent.envs, envs_state)
+            self.collector.load_state_dict(decode(state["collector"]))
+        else:
+            warnings.warn(
+                f"{self.cfg.env.id}: the environments' state was not saved, so they restart with new "
+                "episodes; this resume is exact for the learner but not for the episodes in flight",
+                stacklevel=3,
+            )
+            self.collector.reset(seed=self.cfg.train.seed + self.agent.global_step)
+        if state is not None:
+            self.recent.extend(state["recent"])
+            if state["replay"] is not None and not self.algo.on_policy:
+                self.replay.load(resume["arrays"], state["replay"])
+        set_rng_state(resume["rng"])
 
     # --- the loop ------------------------------------------------------------------------------
     def run(self, until: int) -> None:
         agent = self.agent
+        previous = self._catch_signals()
         self.running = True
         self._clock = time.perf_counter()
         self._sps_mark = (agent.global_step, self._clock)
@@ -88,9 +141,27 @@ class Trainer:
                     progress.show(agent.global_step, self.recent_mean())
                 progress.show(agent.global_step, self.recent_mean(), force=True)
         finally:
-            agent.elapsed_before = self.wall_time()
+            agent.train_seconds = self.wall_time()
             self.running = False
             self.logger.flush()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+    def _catch_signals(self) -> dict[int, Any]:
+        """SIGINT / SIGTERM ask the loop to stop after the current step or rollout; the agent then
+        saves a checkpoint. A second signal acts as usual (interrupts at once)."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        previous: dict[int, Any] = {}
+
+        def handler(signum: int, frame: Any) -> None:
+            self.agent.stop_requested = True
+            self.agent.stop_signal = signum
+            signal.signal(signum, previous[signum])
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, handler)
+        return previous
 
     def on_policy_iteration(self) -> None:
         r = self.rollout
@@ -138,8 +209,8 @@ class Trainer:
     def wall_time(self) -> float:
         """Training seconds of this run so far, over all sessions, evaluation time excluded."""
         if not self.running:
-            return self.agent.elapsed_before
-        return self.agent.elapsed_before + (time.perf_counter() - self._clock)
+            return self.agent.train_seconds
+        return self.agent.train_seconds + (time.perf_counter() - self._clock)
 
     def count(self, s: Step) -> None:
         agent = self.agent
@@ -185,7 +256,8 @@ class Trainer:
             return
         agent.evals_done = agent.global_step // every
         t0 = time.perf_counter()
-        result = agent.evaluate(self.cfg.train.eval_episodes, self.cfg.train.eval_deterministic, seed=None)
+        seed = eval_seed(self.cfg.train.seed, agent.evals_done)
+        result = agent.evaluate(self.cfg.train.eval_episodes, self.cfg.train.eval_deterministic, seed=seed)
         self._clock += time.perf_counter() - t0  # evaluation time is not training time
         row = {"global_step": agent.global_step, "wall_time_s": round(self.wall_time(), 4)}
         row.update(
@@ -204,13 +276,20 @@ class Trainer:
             agent.reached_target_at = agent.global_step
 
     def maybe_checkpoint(self) -> None:
-        every = self.cfg.checkpoint.every_steps
-        agent = self.agent
-        if every is None or agent.global_step // every <= agent.checkpoints_done:
-            return
-        agent.checkpoints_done = agent.global_step // every
-        self.logger.flush()
-        agent.save(f"step_{agent.global_step}")
+        agent, ck = self.agent, self.cfg.checkpoint
+        due = False
+        if ck.every_steps is not None and agent.global_step // ck.every_steps > agent.checkpoints_done:
+            agent.checkpoints_done = agent.global_step // ck.every_steps
+            due = True
+        if (
+            ck.every_episodes is not None
+            and agent.episodes // ck.every_episodes > agent.episode_checkpoints_done
+        ):
+            agent.episode_checkpoints_done = agent.episodes // ck.every_episodes
+            due = True
+        if due:
+            self.logger.flush()
+            agent.save(f"step_{agent.global_step}")
 
     def close(self) -> None:
         self.logger.close()
