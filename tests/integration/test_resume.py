@@ -88,9 +88,17 @@ def eval_rows(run_dir: Path) -> list[tuple[str, ...]]:
     return [(r["global_step"], r["mean_return"]) for r in read_csv(run_dir / "evals.csv")]
 
 
-@pytest.mark.parametrize("algo", ["ppo", "dqn"])
-def test_killed_and_resumed_equals_uninterrupted(tmp_path: Path, algo: str) -> None:
-    total, every, extra = CASES[algo]
+CASES["rainbow"] = (
+    2000,
+    1000,
+    [*CASES["dqn"][2], "algo.prioritized=true", "algo.n_step=3", "algo.noisy=true", "algo.dueling=true", "algo.double=true"],
+)
+
+
+@pytest.mark.parametrize("case", ["ppo", "dqn", "rainbow"])
+def test_killed_and_resumed_equals_uninterrupted(tmp_path: Path, case: str) -> None:
+    total, every, extra = CASES[case]
+    algo = "ppo" if case == "ppo" else "dqn"
     whole = rlstudy.create(
         algo,
         "CartPole-v1",

@@ -141,3 +141,13 @@ def test_dueling_head_mean_zero_advantage() -> None:
     h = net.body(net.encoder(x))
     assert net.value is not None
     torch.testing.assert_close(net(x).mean(1), net.value(h).squeeze(1))
+
+
+def test_nan_loss_stops_with_the_term_named() -> None:
+    from rlstudy.algos.base import NonFiniteError
+
+    a = dqn()
+    b = batch()
+    b.rewards[0] = float("nan")
+    with pytest.raises(NonFiniteError, match="loss term loss_td became nan"):
+        a.update(b)

@@ -19,6 +19,7 @@ import torch
 
 from rlstudy.config.schema import AlgoConfig, schedule_at
 from rlstudy.errors import RLStudyError
+from rlstudy.nets.flat import FlatAdam
 
 
 class NonFiniteError(RLStudyError):
@@ -104,7 +105,8 @@ class Algorithm(ABC):
             group["lr"] = lr
 
     def finite(self, terms: dict[str, torch.Tensor]) -> dict[str, float]:
-        """Loss terms as floats; a non-finite term stops training with its name."""
+        """Loss terms as floats. A non-finite term, or a non-finite parameter after the step, stops
+        training with a message naming it (rule 7 of DESIGN.md); the last good checkpoint stays."""
         out = {k: float(v.detach()) for k, v in terms.items()}
         for k, v in out.items():
             if not math.isfinite(v):
@@ -112,16 +114,25 @@ class Algorithm(ABC):
                     f"{self.name}: loss term {k} became {v} at step {self.global_step}; training stopped "
                     "(lower algo.lr or enable algo.max_grad_norm); the last checkpoint is kept"
                 )
+        for name, opt in self.optimizers().items():
+            if isinstance(opt, FlatAdam) and not bool(torch.isfinite(opt.flat).all()):
+                raise NonFiniteError(
+                    f"{self.name}: parameters updated by {name} became non-finite at step {self.global_step}; "
+                    "training stopped (lower algo.lr); the last checkpoint is kept"
+                )
         return out
 
-    def adam(self, params: list[torch.nn.Parameter], cfg: AlgoConfig) -> torch.optim.Adam:
-        """Adam with the fused kernel (one pass over all parameters; CPU and CUDA)."""
-        return torch.optim.Adam(params, lr=self.scheduled(cfg.lr), eps=cfg.adam_eps, fused=True)
+    def adam(self, params: Any, cfg: AlgoConfig, lr: Any = None) -> torch.optim.Adam:
+        """Adam (fused kernel) over the given parameters, flattened into one buffer (nets/flat.py).
+        Each parameter may belong to one such optimizer only. ``lr`` defaults to ``cfg.lr``."""
+        return FlatAdam(params, lr=self.scheduled(cfg.lr if lr is None else lr), eps=cfg.adam_eps, fused=True)
 
     @staticmethod
     def clip_and_step(optimizer: torch.optim.Optimizer, params: Any, max_norm: float | None) -> torch.Tensor:
         """Clip the global gradient norm (when set), step, and return the pre-clip norm (a tensor: no sync)."""
         if max_norm is not None:
+            if isinstance(optimizer, FlatAdam):
+                params = [optimizer.flat]  # the same gradient, as one tensor
             norm = torch.nn.utils.clip_grad_norm_(params, max_norm, foreach=True)
         else:
             norm = torch.zeros(())

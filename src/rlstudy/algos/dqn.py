@@ -3,7 +3,13 @@
 Options: Double DQN targets (van Hasselt et al. 2016, https://arxiv.org/abs/1509.06461), a dueling head
 (Wang et al. 2016, https://arxiv.org/abs/1511.06581), hard (tau = 1) or Polyak (tau < 1) target updates
 every ``target_update_interval`` environment steps, and an epsilon schedule per step (linear) or per
-episode (exponential, as in the thesis).
+episode (exponential, as in the thesis). Rainbow's other parts (Hessel et al. 2018,
+https://arxiv.org/abs/1710.02298): prioritised replay (``prioritized``, data/replay.py), n-step returns
+(``n_step``, data/nstep.py) and noisy nets (``noisy``, Fortunato et al. 2018,
+https://arxiv.org/abs/1706.10295), which replace epsilon-greedy exploration.
+
+    target = r^(m) + gamma^m (1 - terminated) Q_target(s', argmax_a Q_online(s', a) if double else max)
+    loss   = mean_i w_i * huber(Q(s, a) - target)        (w_i = 1 without prioritised replay)
 """
 
 from __future__ import annotations
@@ -58,10 +64,63 @@ class DQNConfig(OffPolicyConfig):
     """Dueling head: Q = V + A - mean(A)."""
     loss: Literal["huber", "mse"] = "huber"
     """TD loss."""
+    n_step: int = Field(1, ge=1)
+    """Multi-step returns: bootstrap after n rewards (shorter at episode ends)."""
+    prioritized: bool = False
+    """Proportional prioritised replay."""
+    priority_alpha: float = Field(0.6, ge=0.0)
+    """How much prioritisation is used (0 = uniform)."""
+    priority_beta: float = Field(0.4, ge=0.0, le=1.0)
+    """Initial importance-sampling exponent, annealed linearly to 1 over the run."""
+    priority_eps: float = Field(1e-6, gt=0.0)
+    """Added to |TD error| so no transition gets zero priority."""
+    noisy: bool = False
+    """Noisy linear layers (factorised Gaussian) in the Q-head; epsilon-greedy is then turned off."""
+    noisy_sigma: float = Field(0.5, gt=0.0)
+    """Initial noise scale sigma_0 of the noisy layers."""
+
+
+class NoisyLinear(nn.Module):
+    """y = (mu_w + sigma_w * eps_w) x + mu_b + sigma_b * eps_b with factorised noise
+    eps_w = f(e_out) f(e_in)^T, f(x) = sign(x) sqrt|x| (Fortunato et al. 2018, section 3)."""
+
+    eps_w: torch.Tensor
+    eps_b: torch.Tensor
+
+    def __init__(self, n_in: int, n_out: int, sigma0: float) -> None:
+        super().__init__()
+        bound = 1.0 / n_in**0.5
+        self.mu_w = nn.Parameter(torch.empty(n_out, n_in).uniform_(-bound, bound))
+        self.mu_b = nn.Parameter(torch.empty(n_out).uniform_(-bound, bound))
+        self.sigma_w = nn.Parameter(torch.full((n_out, n_in), sigma0 * bound))
+        self.sigma_b = nn.Parameter(torch.full((n_out,), sigma0 * bound))
+        self.register_buffer("eps_w", torch.zeros(n_out, n_in))
+        self.register_buffer("eps_b", torch.zeros(n_out))
+        self.resample()
+
+    @torch.no_grad()
+    def resample(self) -> None:
+        f = lambda x: x.sign() * x.abs().sqrt()  # noqa: E731
+        e_in = f(torch.randn(self.mu_w.shape[1], device=self.mu_w.device))
+        e_out = f(torch.randn(self.mu_w.shape[0], device=self.mu_w.device))
+        self.eps_w.copy_(torch.outer(e_out, e_in))
+        self.eps_b.copy_(e_out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return nn.functional.linear(
+            x, self.mu_w + self.sigma_w * self.eps_w, self.mu_b + self.sigma_b * self.eps_b
+        )
 
 
 class QNetwork(nn.Module):
-    def __init__(self, obs_space: gym.Space, n_actions: int, net: NetConfig, dueling: bool) -> None:
+    def __init__(
+        self,
+        obs_space: gym.Space,
+        n_actions: int,
+        net: NetConfig,
+        dueling: bool,
+        noisy_sigma: float | None = None,
+    ) -> None:
         super().__init__()
         self.encoder = make_encoder(obs_space, net)
         d = self.encoder.out_dim
@@ -69,8 +128,14 @@ class QNetwork(nn.Module):
         self.body = mlp(d, hidden, None, net.activation, net.ortho_init)
         h = mlp_out_dim(d, hidden)
         self.dueling = dueling
-        self.advantage = nn.Linear(h, n_actions)
-        self.value = nn.Linear(h, 1) if dueling else None
+        head: Any = (lambda i, o: NoisyLinear(i, o, noisy_sigma)) if noisy_sigma is not None else nn.Linear
+        self.advantage = head(h, n_actions)
+        self.value = head(h, 1) if dueling else None
+
+    def resample_noise(self) -> None:
+        for m in self.modules():
+            if isinstance(m, NoisyLinear):
+                m.resample()
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values (B, A)."""
@@ -81,23 +146,30 @@ class QNetwork(nn.Module):
         return self.value(x) + a - a.mean(-1, keepdim=True)
 
 
-def dqn_loss(q_taken: torch.Tensor, target: torch.Tensor, kind: str) -> dict[str, torch.Tensor]:
-    """TD loss between Q(s, a) and the (detached) target, both (B,)."""
+def dqn_loss(
+    q_taken: torch.Tensor, target: torch.Tensor, kind: str, weights: torch.Tensor | None = None
+) -> dict[str, torch.Tensor]:
+    """TD loss between Q(s, a) and the (detached) target, both (B,), weighted per sample when
+    ``weights`` (importance sampling) are given."""
     if kind == "huber":
-        td = nn.functional.smooth_l1_loss(q_taken, target)
+        per = nn.functional.smooth_l1_loss(q_taken, target, reduction="none")
     else:
-        td = nn.functional.mse_loss(q_taken, target)
+        per = nn.functional.mse_loss(q_taken, target, reduction="none")
+    td = per.mean() if weights is None else (weights * per).mean()
     return {"loss_td": td, "q_mean": q_taken.detach().mean()}
 
 
 @torch.no_grad()
 def polyak(target: nn.Module, online: nn.Module, tau: float) -> None:
-    """target <- tau * online + (1 - tau) * target, parameters and buffers."""
-    for t, o in zip(target.state_dict().values(), online.state_dict().values(), strict=True):
-        if t.dtype.is_floating_point:
-            t.mul_(1.0 - tau).add_(o, alpha=tau)
-        else:
-            t.copy_(o)
+    """target <- tau * online + (1 - tau) * target for parameters; buffers are copied."""
+    t_params: list[torch.Tensor] = list(target.parameters())
+    o_params: list[torch.Tensor] = list(online.parameters())
+    if tau == 1.0:
+        torch._foreach_copy_(t_params, o_params)
+    else:
+        torch._foreach_lerp_(t_params, o_params, tau)
+    for t, o in zip(target.buffers(), online.buffers(), strict=True):
+        t.copy_(o)
 
 
 class DQN(Algorithm):
@@ -111,21 +183,24 @@ class DQN(Algorithm):
         self.cfg: DQNConfig = cfg
         n = int(action_space.n)
         self.n_actions = n
-        self.q = QNetwork(obs_space, n, cfg.net, cfg.dueling).to(device)
-        self.q_target = QNetwork(obs_space, n, cfg.net, cfg.dueling).to(device)
+        sigma = cfg.noisy_sigma if cfg.noisy else None
+        self.q = QNetwork(obs_space, n, cfg.net, cfg.dueling, sigma).to(device)
+        self.q_target = QNetwork(obs_space, n, cfg.net, cfg.dueling, sigma).to(device)
         self.q_target.load_state_dict(self.q.state_dict())
         self.q_target.requires_grad_(False)
         self.params = list(self.q.parameters())
         self.optimizer = self.adam(self.params, cfg)
-        self.epsilon = cfg.epsilon.start
+        self.epsilon = 0.0 if cfg.noisy else cfg.epsilon.start
         self.target_syncs = 0
 
     def act(
         self, obs: torch.Tensor, deterministic: bool = False
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         with torch.inference_mode():
+            if self.cfg.noisy and not deterministic:
+                self.q.resample_noise()
             greedy = self.q(obs).argmax(-1)
-            if deterministic:
+            if deterministic or self.cfg.noisy:
                 return greedy, {}
             explore = torch.rand(greedy.shape, device=self.device) < self.epsilon
             random = torch.randint(0, self.n_actions, greedy.shape, device=self.device)
@@ -134,7 +209,9 @@ class DQN(Algorithm):
     def set_progress(self, global_step: int, episodes: int) -> None:
         super().set_progress(global_step, episodes)
         e = self.cfg.epsilon
-        if e.schedule == "linear":
+        if self.cfg.noisy:
+            self.epsilon = 0.0
+        elif e.schedule == "linear":
             frac = min(global_step / e.decay_steps, 1.0)
             self.epsilon = e.start + frac * (e.end - e.start)
         else:
@@ -148,6 +225,9 @@ class DQN(Algorithm):
         cfg = self.cfg
         lr = self.scheduled(cfg.lr)
         self.set_lr(self.optimizer, lr)
+        if cfg.noisy:
+            self.q.resample_noise()
+            self.q_target.resample_noise()
         with torch.no_grad():
             next_q = self.q_target(batch.next_obs)
             if cfg.double:
@@ -156,9 +236,11 @@ class DQN(Algorithm):
             else:
                 next_v = next_q.max(-1).values
             rewards = batch.rewards + batch.intrinsic
-            target = rewards + cfg.gamma * (1.0 - batch.terminated) * next_v
+            target = rewards + batch.discount(cfg.gamma) * (1.0 - batch.terminated) * next_v
         q_taken = self.q(batch.obs).gather(-1, batch.actions.long().view(-1, 1)).squeeze(-1)
-        terms = dqn_loss(q_taken, target, cfg.loss)
+        terms = dqn_loss(q_taken, target, cfg.loss, batch.weights)
+        if cfg.prioritized:
+            batch.new_priorities = (q_taken - target).detach().abs()
         self.optimizer.zero_grad(set_to_none=True)
         terms["loss_td"].backward()
         self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)

@@ -69,8 +69,10 @@ def ppo_loss(
     entropy: torch.Tensor,
     clip: float,
     clip_value: float | None,
+    diagnostics: bool = True,
 ) -> dict[str, torch.Tensor]:
-    """The loss terms on a minibatch, all (B,) inputs. The total is policy + vf_coef*value + ent_coef*entropy."""
+    """The loss terms on a minibatch, all (B,) inputs. The total is policy + vf_coef*value + ent_coef*entropy.
+    ``diagnostics`` adds approx_kl (the k3 estimator, http://joschu.net/blog/kl-approx.html) and clip_fraction."""
     log_ratio = new_logp - old_logp
     ratio = log_ratio.exp()
     policy = -torch.min(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean()
@@ -79,16 +81,12 @@ def ppo_loss(
     else:
         clipped = old_value + (value - old_value).clamp(-clip_value, clip_value)
         value_loss = torch.max((ret - value).pow(2), (ret - clipped).pow(2)).mean()
-    with torch.no_grad():
-        approx_kl = ((ratio - 1.0) - log_ratio).mean()
-        clip_fraction = ((ratio - 1.0).abs() > clip).float().mean()
-    return {
-        "loss_policy": policy,
-        "loss_value": value_loss,
-        "loss_entropy": -entropy.mean(),
-        "approx_kl": approx_kl,
-        "clip_fraction": clip_fraction,
-    }
+    terms = {"loss_policy": policy, "loss_value": value_loss, "loss_entropy": -entropy.mean()}
+    if diagnostics:
+        with torch.no_grad():
+            terms["approx_kl"] = ((ratio - 1.0) - log_ratio).mean()
+            terms["clip_fraction"] = ((ratio - 1.0).abs() > clip).float().mean()
+    return terms
 
 
 class ActorCritic(nn.Module):
@@ -180,7 +178,9 @@ class PPO(Algorithm):
         sums: dict[str, torch.Tensor] = {}
         count = 0
         stop = False
-        for _ in range(cfg.epochs):
+        for epoch in range(cfg.epochs):
+            # loss terms are logged as means over the last epoch (or every epoch when KL may stop early)
+            record = epoch == cfg.epochs - 1 or cfg.target_kl is not None
             if n <= cfg.batch_size:  # one minibatch holds the whole rollout: no shuffle or gather needed
                 batches: Iterable[tuple[torch.Tensor, ...]] = (data,)
             else:
@@ -192,7 +192,7 @@ class PPO(Algorithm):
                 if cfg.normalize_advantage and b_adv.numel() > 1:
                     b_adv = (b_adv - b_adv.mean()) / (b_adv.std() + 1e-8)
                 terms = ppo_loss(
-                    new_logp, b_logp, b_adv, value, b_value, b_ret, entropy, clip, cfg.clip_value
+                    new_logp, b_logp, b_adv, value, b_value, b_ret, entropy, clip, cfg.clip_value, record
                 )
                 loss = (
                     terms["loss_policy"]
@@ -201,7 +201,10 @@ class PPO(Algorithm):
                 )
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                terms["grad_norm"] = self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
+                grad_norm = self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
+                if not record:
+                    continue
+                terms["grad_norm"] = grad_norm
                 for k, v in terms.items():
                     sums[k] = sums[k] + v.detach() if k in sums else v.detach()
                 count += 1

@@ -20,7 +20,8 @@ import torch
 
 from rlstudy.analysis.evaluate import eval_seed
 from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig
-from rlstudy.data.replay import ReplayBuffer
+from rlstudy.data.nstep import NStepAccumulator
+from rlstudy.data.replay import PrioritizedReplay, ReplayBuffer
 from rlstudy.data.rollout import Rollout
 from rlstudy.envs.state import capture as capture_envs
 from rlstudy.envs.state import restore as restore_envs
@@ -76,9 +77,22 @@ class Trainer:
         else:
             assert isinstance(cfg.algo, OffPolicyConfig)
             self.off_cfg = cfg.algo
-            self.replay = ReplayBuffer(
-                cfg.algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, agent.device
-            )
+            # prioritised replay and n-step returns are options of the algorithms that support them (DQN)
+            extras: Any = cfg.algo
+            replay_args = (cfg.algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, agent.device)
+            self.replay: ReplayBuffer
+            if getattr(extras, "prioritized", False):
+                self.replay = PrioritizedReplay(
+                    *replay_args,
+                    alpha=extras.priority_alpha,
+                    beta=extras.priority_beta,
+                    eps=extras.priority_eps,
+                )
+            else:
+                self.replay = ReplayBuffer(*replay_args)
+            self.replay_beta0 = float(getattr(extras, "priority_beta", 1.0))
+            n = int(getattr(extras, "n_step", 1))
+            self.nstep = NStepAccumulator(n, cfg.algo.gamma, agent.envs.num_envs) if n > 1 else None
         self.running = False
         self._clock = time.perf_counter()
         self._sps_mark = (agent.global_step, self._clock)
@@ -96,6 +110,7 @@ class Trainer:
             if self.algo.on_policy or not self.cfg.checkpoint.save_replay
             else self.replay.position(),
             "recent": list(self.recent),
+            "nstep": None if self.algo.on_policy or self.nstep is None else self.nstep.state_dict(),
         }
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -120,6 +135,8 @@ class Trainer:
             self.recent.extend(state["recent"])
             if state["replay"] is not None and not self.algo.on_policy:
                 self.replay.load(resume["arrays"], state["replay"])
+            if state.get("nstep") is not None and self.nstep is not None:
+                self.nstep.load_state_dict(state["nstep"])
         set_rng_state(resume["rng"])
 
     # --- the loop ------------------------------------------------------------------------------
@@ -186,7 +203,13 @@ class Trainer:
         policy = self.random_policy if warm else self.algo.act
         before = agent.global_step
         s = self.collector.step(policy)
-        if s.all_valid:
+        if self.nstep is not None:
+            ready = self.nstep.add(
+                s.obs, s.actions, s.rewards, s.next_obs, s.terminated, s.truncated, s.valid
+            )
+            if ready is not None:
+                self.replay.add(**ready)
+        elif s.all_valid:
             self.replay.add(s.obs, s.actions, s.rewards, s.next_obs, s.terminated, s.truncated)
         else:
             v = s.valid
@@ -197,9 +220,16 @@ class Trainer:
         crossed = agent.global_step // cfg.train_freq > before // cfg.train_freq
         if crossed and agent.global_step > cfg.learning_starts:
             sums: dict[str, float] = {}
+            per = self.replay if isinstance(self.replay, PrioritizedReplay) else None
+            if per is not None:
+                frac = min(agent.global_step / max(self.cfg.train.total_steps, 1), 1.0)
+                per.beta = self.replay_beta0 + (1.0 - self.replay_beta0) * frac
             for _ in range(cfg.gradient_steps):
-                for k, x in self.algo.update(self.replay.sample(cfg.batch_size)).items():
+                batch = self.replay.sample(cfg.batch_size)
+                for k, x in self.algo.update(batch).items():
                     sums[k] = sums.get(k, 0.0) + x
+                if per is not None and batch.new_priorities is not None and batch.indices is not None:
+                    per.update_priorities(batch.indices, batch.new_priorities)
             self.log_update({k: x / cfg.gradient_steps for k, x in sums.items()})
 
     def random_policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
