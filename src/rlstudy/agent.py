@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +12,9 @@ import numpy as np
 import torch
 
 from rlstudy.algos import ALGORITHMS
-from rlstudy.analysis.evaluate import eval_seed, run_episodes
+from rlstudy.analysis.coverage import coverage_for, eval_env_config
+from rlstudy.analysis.evaluate import action_names, eval_seed, progress_bar, run_episodes, write_eval
+from rlstudy.analysis.video import record as record_episodes
 from rlstudy.config.defaults import is_atari
 from rlstudy.config.load import build_config, dump_config, load_run_config
 from rlstudy.config.schema import RunConfig
@@ -109,6 +112,8 @@ class Agent:
     # --- acting --------------------------------------------------------------------------------
     def _prepare(self, obs: np.ndarray | torch.Tensor) -> torch.Tensor:
         t = torch.as_tensor(obs, device=self.device)
+        if t.dtype == torch.float64:
+            t = t.float()
         if self.obs_norm is not None:
             t = self.obs_norm(t, update=False)
         return t
@@ -124,22 +129,74 @@ class Agent:
         return out[0] if single else out
 
     def evaluate(
-        self, episodes: int = 10, deterministic: bool = True, seed: int | None = None
+        self,
+        episodes: int = 10,
+        deterministic: bool = True,
+        seed: int | None = None,
+        save: bool = False,
+        progress: bool = False,
     ) -> dict[str, Any]:
-        """Play ``episodes`` full episodes on a separate env with raw rewards; returns a JSON-able dict
-        with mean_return, std_return, returns, lengths, episodes, action_counts."""
+        """Play ``episodes`` full episodes on a separate env with raw rewards; returns a JSON-able dict:
+        mean/std/min/max_return, mean_length, episodes, returns, lengths, action_counts (every
+        discrete action), action_names, action_entropy (nats), distinct_states or rooms_visited
+        (``analysis/coverage.py``), episode_action_counts, episode_envs, global_step, deterministic,
+        seed. ``save`` also writes RUN_DIR/eval/eval_step<N>.json and .csv; ``progress`` shows a bar."""
+        if episodes < 1:
+            raise RLStudyError(f"episodes must be at least 1, got {episodes}")
         n = min(self.config.train.eval_envs, episodes)
         if self._eval_envs is None or self._eval_envs.num_envs != n:
             if self._eval_envs is not None:
                 self._eval_envs.close()
-            self._eval_envs = make_vec_env(self.config.env, num_envs=n, training=False)
+            self._eval_envs = make_vec_env(eval_env_config(self.config.env), num_envs=n, training=False)
         if seed is None:
             seed = eval_seed(self.config.train.seed, 0)
 
         def act(obs: torch.Tensor) -> torch.Tensor:
             return self.algo.act(obs, deterministic=deterministic)[0]
 
-        result = run_episodes(self._eval_envs, act, self._prepare, self.algo.env_actions, episodes, seed)
+        envs = self._eval_envs
+        with progress_bar(episodes, "evaluating", progress) as advance:
+            result = run_episodes(
+                envs,
+                act,
+                self._prepare,
+                self.algo.env_actions,
+                episodes,
+                seed,
+                coverage=coverage_for(self.config.env.id, envs),
+                on_episode=lambda ret, length: advance(1, f"last return {ret:.2f}"),
+            )
+        result.action_names = action_names(envs, self.config.env.id, self.config.env.atari.full_action_space)
+        out = result.as_dict()
+        out.update({"global_step": self.global_step, "deterministic": deterministic, "seed": seed})
+        if save:
+            write_eval(self.run_dir, out)
+        return out
+
+    def record_video(
+        self,
+        path: str | Path | None = None,
+        episodes: int = 1,
+        deterministic: bool = True,
+        seed: int | None = None,
+        fps: float | None = None,
+        progress: bool = False,
+        log: Callable[[str], None] | None = None,
+    ) -> dict[str, Any]:
+        """Play ``episodes`` episodes on a rendering evaluation env and write one MP4 (default
+        RUN_DIR/videos/step<N>.mp4; one frame per reset and per step, real-time ``fps`` by default).
+        The default seed is ``evaluate``'s, used as evaluation env 0 uses it. Returns path, frames,
+        fps, episodes, returns, lengths, global_step, deterministic, seed; ``log`` gets one line per
+        episode with its return."""
+        if path is None:
+            path = self.run_dir / "videos" / f"step{self.global_step}.mp4"
+        if seed is None:
+            seed = eval_seed(self.config.train.seed, 0)
+
+        def policy(obs: np.ndarray) -> np.ndarray:
+            return self.predict(obs, deterministic=deterministic)
+
+        result = record_episodes(self.config.env, policy, Path(path), episodes, seed, fps, progress, log)
         out = result.as_dict()
         out.update({"global_step": self.global_step, "deterministic": deterministic, "seed": seed})
         return out
@@ -201,6 +258,7 @@ class Agent:
             "episodes": self.episodes,
             "rlstudy_version": __version__,
         }
+        self.algo.check_parameters()  # never save a diverged network over a good checkpoint
         folder = self.run_dir / "checkpoints"
         if self._trainer is not None:
             arrays = self._trainer.arrays()

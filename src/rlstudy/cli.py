@@ -61,10 +61,34 @@ def _parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--seed", type=int, default=None)
     e.add_argument("--json", action="store_true", help="print one JSON object on standard output")
+    e.add_argument(
+        "--video",
+        action="store_true",
+        help="also record one episode (seeded as evaluation env 0) to RUN_DIR/videos/eval_step<N>.mp4",
+    )
 
-    pl = sub.add_parser("plot", help="learning-curve and loss PNGs from one or more runs")
+    v = sub.add_parser("video", help="record episodes of a run's newest checkpoint as an MP4")
+    v.add_argument("run_dir", help="run directory or checkpoint folder")
+    v.add_argument("--episodes", type=int, default=1)
+    v.add_argument("--out", help="the .mp4 file (default RUN_DIR/videos/step<N>.mp4)")
+    v.add_argument("--fps", type=float, help="frames per second (default: real time)")
+    v.add_argument(
+        "--stochastic", action="store_true", help="sample actions instead of the greedy/mean action"
+    )
+    v.add_argument("--seed", type=int, default=None)
+
+    w = sub.add_parser("watch", help="play a run's newest checkpoint in a live window")
+    w.add_argument("run_dir", help="run directory or checkpoint folder")
+    w.add_argument("--episodes", type=int, default=1)
+    w.add_argument(
+        "--stochastic", action="store_true", help="sample actions instead of the greedy/mean action"
+    )
+    w.add_argument("--seed", type=int, default=None)
+
+    pl = sub.add_parser("plot", help="learning-curve, loss, reward and action PNGs from one or more runs")
     pl.add_argument("run_dirs", nargs="+")
     pl.add_argument("--out", help="output folder (default: the first run's plots/)")
+    pl.add_argument("--window", type=int, default=20, help="moving-average window in episodes (default 20)")
 
     sub.add_parser("list", help="algorithms, intrinsic-motivation methods and presets")
     return p
@@ -127,35 +151,119 @@ def _resume(args: argparse.Namespace) -> int:
     return _run(agent, args.until)
 
 
+def _at_least(flag: str, value: float | None, low: float) -> None:
+    if value is not None and value < low:
+        raise RLStudyError(f"{flag} must be at least {low:g}, got {value:g}")
+
+
+def _log(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     import rlstudy
+    from rlstudy.analysis.evaluate import eval_paths
 
+    _at_least("--episodes", args.episodes, 1)
     agent = rlstudy.load(args.run_dir)
+    video = None
     try:
-        result = agent.evaluate(args.episodes, deterministic=not args.stochastic, seed=args.seed)
+        result = agent.evaluate(
+            args.episodes,
+            deterministic=not args.stochastic,
+            seed=args.seed,
+            save=True,
+            progress=not args.json,
+        )
+        if args.video:
+            video = agent.record_video(
+                agent.run_dir / "videos" / f"eval_step{result['global_step']}.mp4",
+                episodes=1,
+                deterministic=not args.stochastic,
+                seed=result["seed"],
+                progress=not args.json,
+            )
     finally:
         agent.close()
-    out = agent.run_dir / "eval" / f"eval_step{result['global_step']}.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    json_path, csv_path = eval_paths(agent.run_dir, result["global_step"])
     if args.json:
         print(json.dumps(result))
-    else:
+        return 0
+    print(
+        f"{agent.config.algo.name} on {agent.config.env.id} at step {result['global_step']}: "
+        f"mean return {result['mean_return']:.2f} +- {result['std_return']:.2f} over {result['episodes']} episodes"
+        f" (min {result['min_return']:.2f}, max {result['max_return']:.2f}, mean length {result['mean_length']:.1f})"
+    )
+    behaviour = []
+    if result["action_entropy"] is not None:
+        behaviour.append(f"action entropy {result['action_entropy']:.3f} nats")
+    if result["distinct_states"] is not None:
+        behaviour.append(f"{result['distinct_states']} distinct states")
+    if result["rooms_visited"] is not None:
+        behaviour.append(f"rooms visited {result['rooms_visited']}")
+    if behaviour:
+        print("; ".join(behaviour))
+    print(f"written to {json_path} and {csv_path}")
+    if video is not None:
         print(
-            f"{agent.config.algo.name} on {agent.config.env.id} at step {result['global_step']}: "
-            f"mean return {result['mean_return']:.2f} +- {result['std_return']:.2f} over {result['episodes']} episodes"
+            f"video (1 episode, return {video['returns'][0]:.2f}, {video['frames']} frames): {video['path']}"
         )
-        print(f"written to {out}")
+    return 0
+
+
+def _video(args: argparse.Namespace) -> int:
+    import rlstudy
+
+    _at_least("--episodes", args.episodes, 1)
+    _at_least("--fps", args.fps, 1)
+    agent = rlstudy.load(args.run_dir)
+    try:
+        out = agent.record_video(
+            args.out,
+            episodes=args.episodes,
+            deterministic=not args.stochastic,
+            seed=args.seed,
+            fps=args.fps,
+            progress=True,
+            log=_log,
+        )
+    finally:
+        agent.close()
+    _log(f"{out['frames']} frames at {out['fps']:g} fps")
+    print(out["path"])
+    return 0
+
+
+def _watch(args: argparse.Namespace) -> int:
+    import rlstudy
+    from rlstudy.analysis.evaluate import eval_seed
+    from rlstudy.analysis.video import require_display, watch
+
+    _at_least("--episodes", args.episodes, 1)
+    require_display()
+    agent = rlstudy.load(args.run_dir)
+    seed = args.seed if args.seed is not None else eval_seed(agent.config.train.seed, 0)
+    try:
+        watch(
+            agent.config.env,
+            lambda obs: agent.predict(obs, deterministic=not args.stochastic),
+            args.episodes,
+            seed,
+            _log,
+        )
+    except KeyboardInterrupt:
+        _log("stopped")
+        return 130
+    finally:
+        agent.close()
     return 0
 
 
 def _plot(args: argparse.Namespace) -> int:
     import rlstudy
 
-    for d in args.run_dirs:
-        if not (Path(d) / "episodes.csv").exists():
-            raise RLStudyError(f"{d} is not a run directory with logs (no episodes.csv)")
-    for path in rlstudy.plot(args.run_dirs, args.out):
+    _at_least("--window", args.window, 1)
+    for path in rlstudy.plot(args.run_dirs, args.out, window=args.window):
         print(path)
     return 0
 
@@ -181,7 +289,15 @@ def _list(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     warnings.formatwarning = lambda msg, cat, *a, **k: f"rlstudy: warning: {msg}\n"  # one line, no source
-    handlers = {"train": _train, "resume": _resume, "evaluate": _evaluate, "plot": _plot, "list": _list}
+    handlers = {
+        "train": _train,
+        "resume": _resume,
+        "evaluate": _evaluate,
+        "video": _video,
+        "watch": _watch,
+        "plot": _plot,
+        "list": _list,
+    }
     try:
         return handlers[args.command](args)
     except RLStudyError as e:

@@ -104,7 +104,7 @@ def discounted(
     cont = not_term * (1.0 - truncated.float())
     tail = next_values if next_values is not None else torch.zeros_like(rewards)
     out = torch.zeros_like(rewards)
-    running = tail[-1] * not_term[-1]
+    running = torch.zeros_like(rewards[0])
     for t in range(rewards.shape[0] - 1, -1, -1):
         boot = tail[t] * not_term[t]
         following = running if t < rewards.shape[0] - 1 else boot

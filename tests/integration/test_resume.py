@@ -91,7 +91,14 @@ def eval_rows(run_dir: Path) -> list[tuple[str, ...]]:
 CASES["rainbow"] = (
     2000,
     1000,
-    [*CASES["dqn"][2], "algo.prioritized=true", "algo.n_step=3", "algo.noisy=true", "algo.dueling=true", "algo.double=true"],
+    [
+        *CASES["dqn"][2],
+        "algo.prioritized=true",
+        "algo.n_step=3",
+        "algo.noisy=true",
+        "algo.dueling=true",
+        "algo.double=true",
+    ],
 )
 
 

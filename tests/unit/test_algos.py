@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from rlstudy.algos.dqn import DQN, DQNConfig, QNetwork, polyak
+from rlstudy.algos.dqn import DQN, DQNConfig, QNetwork
 from rlstudy.algos.ppo import PPO, PPOConfig, ppo_loss
 from rlstudy.config.schema import NetConfig, schedule_at
 from rlstudy.data.replay import Transitions
+from rlstudy.nets.target import polyak
 
 BOX = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
 
@@ -151,3 +152,24 @@ def test_nan_loss_stops_with_the_term_named() -> None:
     b.rewards[0] = float("nan")
     with pytest.raises(NonFiniteError, match="loss term loss_td became nan"):
         a.update(b)
+
+
+def test_nan_parameter_is_never_checkpointed(tmp_path) -> None:
+    import rlstudy
+    from rlstudy.algos.base import NonFiniteError
+
+    agent = rlstudy.create(
+        "ppo",
+        "CartPole-v1",
+        run_dir=tmp_path / "run",
+        quiet=True,
+        overrides=["log.tensorboard=false", "train.eval_every=null"],
+    )
+    agent.train(256)
+    with torch.no_grad():
+        next(agent.algo.policy.parameters()).fill_(float("nan"))
+    with pytest.raises(NonFiniteError, match=r"parameter policy\.actor\.0\.weight became non-finite"):
+        agent.save("step_999")
+    assert not (tmp_path / "run" / "checkpoints" / "step_999").exists()
+    assert (tmp_path / "run" / "checkpoints" / "latest").read_text() == "final"
+    agent.close()

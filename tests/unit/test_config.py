@@ -99,3 +99,9 @@ def test_resolved_config_roundtrips_through_yaml(tmp_path: Path) -> None:
     again = load_run_config(f)
     assert again == cfg
     assert again.algo.double is True and again.algo.target_update_interval == 10
+
+
+def test_partial_net_override_keeps_the_algorithms_own_net_defaults() -> None:
+    cfg = build_config("dqn", "Acrobot-v1", overrides=["algo.net.hidden=[128]"])
+    assert cfg.algo.net.hidden == [128]
+    assert cfg.algo.net.activation == "relu" and cfg.algo.net.ortho_init is False  # DQN's, not NetConfig's

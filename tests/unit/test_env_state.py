@@ -30,7 +30,14 @@ def roll(envs, actions: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray, 
     ],
 )
 def test_capture_restore_continues_exactly(env_id: str, num_envs: int, steps: int) -> None:
-    cfg = EnvConfig(id=env_id, num_envs=num_envs, max_episode_steps=40 if env_id == "CartPole-v1" else None)
+    cfg = EnvConfig(
+        id=env_id,
+        num_envs=num_envs,
+        max_episode_steps=40 if env_id == "CartPole-v1" else None,
+        vectorization="sync"
+        if env_id.startswith("ALE/")
+        else "auto",  # the C++ fast path has no state access
+    )
     a = make_vec_env(cfg, seed=3)
     a.reset(seed=3)
     roll(a, [a.action_space.sample() for _ in range(17)])
@@ -51,3 +58,9 @@ def test_capture_restore_continues_exactly(env_id: str, num_envs: int, steps: in
     )
     a.close()
     b.close()
+
+
+def test_atari_fast_path_is_not_capturable() -> None:
+    envs = make_vec_env(EnvConfig(id="ALE/SpaceInvaders-v5", vectorization="vector_entry_point"), seed=0)
+    envs.reset(seed=0)
+    assert capture(envs) is None  # the trainer then warns that resume is exact for the learner only

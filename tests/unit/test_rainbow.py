@@ -16,13 +16,17 @@ def test_sum_tree_prefix_search() -> None:
     t = SumTree(5)
     t.set(np.arange(5), np.array([1.0, 2.0, 3.0, 4.0, 0.0]))
     assert t.total == 10.0
-    np.testing.assert_array_equal(t.find(np.array([0.0, 0.99, 1.0, 2.5, 3.0, 5.99, 6.0, 9.99])), [0, 0, 1, 1, 2, 2, 3, 3])
+    np.testing.assert_array_equal(
+        t.find(np.array([0.0, 0.99, 1.0, 2.5, 3.0, 5.99, 6.0, 9.99])), [0, 0, 1, 1, 2, 2, 3, 3]
+    )
     t.set(np.array([1]), np.array([7.0]))
     assert t.total == 15.0 and t.find(np.array([7.9]))[0] == 1
 
 
 def make_per(alpha: float = 1.0, beta: float = 1.0) -> PrioritizedReplay:
-    rb = PrioritizedReplay(8, (1,), torch.float32, (), torch.long, torch.device("cpu"), alpha=alpha, beta=beta, eps=0.0)
+    rb = PrioritizedReplay(
+        8, (1,), torch.float32, (), torch.long, torch.device("cpu"), alpha=alpha, beta=beta, eps=0.0
+    )
     z = torch.zeros(4)
     rb.add(torch.arange(4.0).view(4, 1), z.long(), z, z.view(4, 1), z, z)
     rb.update_priorities(torch.arange(4), torch.tensor([1.0, 2.0, 3.0, 4.0]))
@@ -65,11 +69,20 @@ def test_nstep_accumulator_matches_nstep_returns() -> None:
     got = []
     obs = torch.arange(T + 1, dtype=torch.float32).view(-1, 1, 1)
     for t in range(T):
-        out = acc.add(obs[t], torch.zeros(1), rewards[t], obs[t + 1], term[t], trunc[t], torch.ones(1, dtype=torch.bool))
+        out = acc.add(
+            obs[t], torch.zeros(1), rewards[t], obs[t + 1], term[t], trunc[t], torch.ones(1, dtype=torch.bool)
+        )
         if out is not None:
             for i in range(out["obs"].shape[0]):
-                got.append((int(out["obs"][i, 0]), float(out["rewards"][i]), int(out["next_obs"][i, 0]),
-                            bool(out["terminated"][i]), int(out["horizon"][i])))
+                got.append(
+                    (
+                        int(out["obs"][i, 0]),
+                        float(out["rewards"][i]),
+                        int(out["next_obs"][i, 0]),
+                        bool(out["terminated"][i]),
+                        int(out["horizon"][i]),
+                    )
+                )
     got.sort()
     # with V = 0 the n-step return is the discounted reward sum up to the horizon
     expect_r = nstep(rewards, torch.zeros(T, 1), term, trunc, gamma, n)[:, 0]

@@ -105,22 +105,30 @@ class Algorithm(ABC):
             group["lr"] = lr
 
     def finite(self, terms: dict[str, torch.Tensor]) -> dict[str, float]:
-        """Loss terms as floats. A non-finite term, or a non-finite parameter after the step, stops
-        training with a message naming it (rule 7 of DESIGN.md); the last good checkpoint stays."""
-        out = {k: float(v.detach()) for k, v in terms.items()}
+        """Loss terms as floats; a non-finite term stops training with a message naming it (rule 7 of
+        DESIGN.md). A parameter that turned non-finite makes the next loss non-finite; before each
+        checkpoint ``check_parameters`` makes sure none is saved, so the last good checkpoint stays."""
+        values = torch.stack(
+            [torch.as_tensor(v).detach().float().reshape(()) for v in terms.values()]
+        ).tolist()
+        out = dict(zip(terms, values, strict=True))  # one device sync for all terms
         for k, v in out.items():
             if not math.isfinite(v):
                 raise NonFiniteError(
                     f"{self.name}: loss term {k} became {v} at step {self.global_step}; training stopped "
                     "(lower algo.lr or enable algo.max_grad_norm); the last checkpoint is kept"
                 )
-        for name, opt in self.optimizers().items():
-            if isinstance(opt, FlatAdam) and not bool(torch.isfinite(opt.flat).all()):
-                raise NonFiniteError(
-                    f"{self.name}: parameters updated by {name} became non-finite at step {self.global_step}; "
-                    "training stopped (lower algo.lr); the last checkpoint is kept"
-                )
         return out
+
+    def check_parameters(self) -> None:
+        """Raise NonFiniteError naming the network whose parameters are NaN or infinite."""
+        for name, module in self.modules().items():
+            for pname, p in module.named_parameters():
+                if not bool(torch.isfinite(p).all()):
+                    raise NonFiniteError(
+                        f"{self.name}: parameter {name}.{pname} became non-finite at step {self.global_step}; "
+                        "training stopped (lower algo.lr); the last good checkpoint is kept"
+                    )
 
     def adam(self, params: Any, cfg: AlgoConfig, lr: Any = None) -> torch.optim.Adam:
         """Adam (fused kernel) over the given parameters, flattened into one buffer (nets/flat.py).
@@ -130,12 +138,10 @@ class Algorithm(ABC):
     @staticmethod
     def clip_and_step(optimizer: torch.optim.Optimizer, params: Any, max_norm: float | None) -> torch.Tensor:
         """Clip the global gradient norm (when set), step, and return the pre-clip norm (a tensor: no sync)."""
-        if max_norm is not None:
-            if isinstance(optimizer, FlatAdam):
-                params = [optimizer.flat]  # the same gradient, as one tensor
-            norm = torch.nn.utils.clip_grad_norm_(params, max_norm, foreach=True)
-        else:
-            norm = torch.zeros(())
+        if isinstance(optimizer, FlatAdam):
+            params = [optimizer.flat]  # the same gradient, as one tensor
+        limit = max_norm if max_norm is not None else float("inf")  # inf: measure, do not clip
+        norm = torch.nn.utils.clip_grad_norm_(params, limit, foreach=True)
         optimizer.step()
         return norm
 

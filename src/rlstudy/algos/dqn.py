@@ -27,6 +27,7 @@ from rlstudy.data.replay import Transitions
 from rlstudy.nets.cnn import ImageEncoder
 from rlstudy.nets.heads import make_encoder
 from rlstudy.nets.mlp import mlp, mlp_out_dim
+from rlstudy.nets.target import polyak
 
 
 class EpsilonConfig(Strict):
@@ -157,19 +158,6 @@ def dqn_loss(
         per = nn.functional.mse_loss(q_taken, target, reduction="none")
     td = per.mean() if weights is None else (weights * per).mean()
     return {"loss_td": td, "q_mean": q_taken.detach().mean()}
-
-
-@torch.no_grad()
-def polyak(target: nn.Module, online: nn.Module, tau: float) -> None:
-    """target <- tau * online + (1 - tau) * target for parameters; buffers are copied."""
-    t_params: list[torch.Tensor] = list(target.parameters())
-    o_params: list[torch.Tensor] = list(online.parameters())
-    if tau == 1.0:
-        torch._foreach_copy_(t_params, o_params)
-    else:
-        torch._foreach_lerp_(t_params, o_params, tau)
-    for t, o in zip(target.buffers(), online.buffers(), strict=True):
-        t.copy_(o)
 
 
 class DQN(Algorithm):

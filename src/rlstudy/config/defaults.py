@@ -49,6 +49,24 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 1_000_000, "eval_every": 50_000},
     },
+    # SB3 A2C defaults (n_steps 5, lr 7e-4, RMSprop alpha 0.99 eps 1e-5, gae_lambda 1, vf 0.5, clip 0.5);
+    # zoo a2c.yml runs its classic-control envs with 8-16 envs and ent_coef 0
+    ("a2c", "classic"): {
+        "env": {"num_envs": 8},
+        "algo": {"n_steps": 5, "lr": 7e-4, "optimizer": "rmsprop", "gae_lambda": 1.0, "ent_coef": 0.0},
+    },
+    # zoo a2c.yml MuJoCo (*mujoco-defaults): normalised obs and rewards, otherwise SB3's defaults (1 env)
+    ("a2c", "mujoco"): {
+        "env": {"num_envs": 1, "normalize_obs": True, "normalize_reward": True},
+        "algo": {"n_steps": 5, "lr": 7e-4, "optimizer": "rmsprop", "gae_lambda": 1.0, "ent_coef": 0.0},
+        "train": {"total_steps": 1_000_000, "eval_every": 50_000},
+    },
+    # no zoo entry: ours. One env, 1024-step rollouts (several whole CartPole episodes early on; longer
+    # ones cut by the rollout end are bootstrapped by the baseline), standardised weights, Adam 1e-3
+    ("reinforce", "classic"): {
+        "env": {"num_envs": 1},
+        "algo": {"n_steps": 1024, "lr": 1e-3, "baseline": True, "normalize_returns": True},
+    },
     ("dqn", "classic"): {
         "env": {"num_envs": 1},
         "algo": {"lr": 1e-4, "buffer_size": 50_000, "learning_starts": 1_000, "batch_size": 64},
@@ -68,6 +86,65 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 10_000_000, "eval_every": 250_000, "eval_episodes": 5},
     },
+    # Off-policy continuous control. The schema defaults are SB3's (buffer 1e6, batch 256, tau 0.005,
+    # one gradient step per env step, 100 warm-up steps; SAC lr 3e-4, TD3/DDPG lr 1e-3 and 400-300 nets).
+    # Exploration noise_std is a fraction of the half-range (high - low) / 2: on the +-1 MuJoCo bounds it
+    # equals the zoo's absolute noise_std.
+    ("sac", "classic"): {
+        "env": {"num_envs": 1},
+        "algo": {"lr": 3e-4, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
+        "train": {"eval_every": 5_000},
+    },
+    ("td3", "classic"): {
+        "env": {"num_envs": 1},
+        "algo": {"lr": 1e-3, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
+        "train": {"eval_every": 5_000},
+    },
+    ("ddpg", "classic"): {
+        "env": {"num_envs": 1},
+        "algo": {"lr": 1e-3, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
+        "train": {"eval_every": 5_000},
+    },
+    # zoo sac.yml *mujoco-defaults: learning_starts 10k, otherwise SB3's defaults (lr 3e-4, 256-256)
+    ("sac", "mujoco"): {
+        "env": {"num_envs": 1},
+        "algo": {
+            "lr": 3e-4,
+            "buffer_size": 1_000_000,
+            "batch_size": 256,
+            "learning_starts": 10_000,
+            "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
+        },
+        "train": {"total_steps": 1_000_000, "eval_every": 50_000},
+    },
+    # zoo td3.yml / ddpg.yml *mujoco-defaults: learning_starts 10k, normal noise 0.1, lr 1e-3, batch 256;
+    # 256-256 nets as Fujimoto's current TD3 code (the zoo keeps SB3's 400-300)
+    ("td3", "mujoco"): {
+        "env": {"num_envs": 1},
+        "algo": {
+            "lr": 1e-3,
+            "buffer_size": 1_000_000,
+            "batch_size": 256,
+            "learning_starts": 10_000,
+            "noise": "gaussian",
+            "noise_std": 0.1,
+            "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
+        },
+        "train": {"total_steps": 1_000_000, "eval_every": 50_000},
+    },
+    ("ddpg", "mujoco"): {
+        "env": {"num_envs": 1},
+        "algo": {
+            "lr": 1e-3,
+            "buffer_size": 1_000_000,
+            "batch_size": 256,
+            "learning_starts": 10_000,
+            "noise": "gaussian",
+            "noise_std": 0.1,
+            "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
+        },
+        "train": {"total_steps": 1_000_000, "eval_every": 50_000},
+    },
 }
 
 ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
@@ -86,6 +163,15 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 100_000, "eval_every": 5_000, "eval_episodes": 20},
     },
+    # zoo a2c.yml CartPole-v1 (n_envs 8, ent_coef 0, 5e5 steps; the rest SB3's defaults)
+    ("a2c", "CartPole-v1"): {
+        "env": {"num_envs": 8},
+        "algo": {"ent_coef": 0.0},
+        "train": {"total_steps": 500_000, "eval_every": 5_000, "eval_episodes": 20},
+    },
+    ("reinforce", "CartPole-v1"): {
+        "train": {"total_steps": 300_000, "eval_every": 5_000, "eval_episodes": 20},
+    },
     # zoo dqn.yml CartPole-v1 (exploration_fraction 0.16 of its 5e4 steps = 8,000 steps)
     ("dqn", "CartPole-v1"): {
         "env": {"num_envs": 1},
@@ -102,6 +188,43 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
         },
         "train": {"total_steps": 100_000, "eval_every": 5_000, "eval_episodes": 20},
+    },
+    # zoo sac.yml Pendulum-v1: lr 1e-3, 20k steps, the rest SB3's defaults
+    ("sac", "Pendulum-v1"): {
+        "algo": {"lr": 1e-3},
+        "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
+    },
+    # zoo td3.yml Pendulum-v1: gamma 0.98, buffer 200k, 10k warm-up, lr 1e-3, 400-300, normal noise
+    # of std 0.1 torque = 0.05 of the half-range 2; the zoo trains 200 steps after each 200-step
+    # episode, here one gradient step per env step (the same number of updates)
+    ("td3", "Pendulum-v1"): {
+        "algo": {
+            "gamma": 0.98,
+            "buffer_size": 200_000,
+            "learning_starts": 10_000,
+            "lr": 1e-3,
+            "train_freq": 1,
+            "gradient_steps": 1,
+            "noise": "gaussian",
+            "noise_std": 0.05,
+            "net": {"hidden": [400, 300], "activation": "relu", "ortho_init": False},
+        },
+        "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
+    },
+    # zoo ddpg.yml Pendulum-v1: as TD3's
+    ("ddpg", "Pendulum-v1"): {
+        "algo": {
+            "gamma": 0.98,
+            "buffer_size": 200_000,
+            "learning_starts": 10_000,
+            "lr": 1e-3,
+            "train_freq": 1,
+            "gradient_steps": 1,
+            "noise": "gaussian",
+            "noise_std": 0.05,
+            "net": {"hidden": [400, 300], "activation": "relu", "ortho_init": False},
+        },
+        "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
     },
 }
 

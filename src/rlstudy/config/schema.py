@@ -57,6 +57,16 @@ class NetConfig(Strict):
     """Orthogonal initialisation (as CleanRL and SB3 do for PPO)."""
 
 
+def complete_net(model: type[BaseModel], value: Any) -> Any:
+    """A partial ``net`` mapping (say only ``hidden``) completed from ``model``'s own default net, so an
+    override keeps that algorithm's activation and initialisation rather than NetConfig's.
+    AlgoConfig applies it to every algorithm's ``net``."""
+    if isinstance(value, dict):
+        default = model.model_fields["net"].get_default(call_default_factory=True, validated_data={})
+        return {**default.model_dump(), **value}
+    return value
+
+
 class AlgoConfig(Strict):
     name: str
     """Algorithm name; selects the config class (``rlstudy list`` shows the choices)."""
@@ -76,6 +86,11 @@ class AlgoConfig(Strict):
     def _lr_schedule(cls, v: Any) -> Schedule:
         return check_schedule(v)
 
+    @field_validator("net", mode="before")
+    @classmethod
+    def _complete_net(cls, v: Any) -> Any:
+        return complete_net(cls, v)
+
 
 class OnPolicyConfig(AlgoConfig):
     n_steps: int = Field(128, ge=1)
@@ -93,6 +108,8 @@ class OffPolicyConfig(AlgoConfig):
     """Update every this many environment steps (counted over all envs)."""
     gradient_steps: int = Field(1, ge=1)
     """Gradient steps per update round."""
+    replay: Literal["auto", "frames", "plain"] = "auto"
+    """auto: pixel observations use the frame replay (each frame stored once), others the plain one."""
 
 
 class AtariConfig(Strict):
@@ -109,11 +126,16 @@ class AtariConfig(Strict):
     sticky_actions: float = Field(0.25, ge=0.0, le=1.0)
     """Probability of repeating the previous action (ALE v5's repeat_action_probability)."""
     terminal_on_life_loss: bool = False
-    """Training only: end an episode on each life lost (evaluation always plays full games)."""
+    """Training only: treat each life lost as a termination for learning (no bootstrap across it); the
+    game goes on, and logged episodes and evaluation are whole games."""
     clip_reward: bool = True
     """Training only: learn from sign(reward); episode returns and evaluation stay raw."""
     full_action_space: bool = False
     """Use all 18 ALE actions instead of the game's minimal set."""
+    fire_reset: bool = True
+    """Press FIRE after each reset in games that need it (both env paths)."""
+    threads: int = Field(0, ge=0)
+    """Fast path only: C++ worker threads (0 = one per core)."""
 
 
 class EnvConfig(Strict):
@@ -122,7 +144,8 @@ class EnvConfig(Strict):
     num_envs: int = Field(1, ge=1)
     """Parallel environments in the training vector env."""
     vectorization: Literal["auto", "sync", "async", "vector_entry_point"] = "auto"
-    """Vector env kind: auto uses the env's own vectorised implementation where it has one, else sync."""
+    """Vector env kind: auto uses the env's own vectorised implementation where it has one (CartPole's,
+    ALE's C++ AtariVectorEnv), else sync (Gymnasium wrappers in one process)."""
     max_episode_steps: int | None = Field(None, ge=1)
     """Override the env's time limit (truncation)."""
     normalize_obs: bool = False

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any
 
 import gymnasium as gym
 
@@ -47,34 +46,10 @@ def check_env_id(env_id: str) -> None:
     )
 
 
-def _atari_thunk(cfg: EnvConfig, training: bool, render_mode: str | None) -> Callable[[], gym.Env]:
-    a = cfg.atari
+def _atari_thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.Env]:
+    from rlstudy.envs.atari import make_single
 
-    def make() -> gym.Env:
-        kwargs: dict[str, Any] = {
-            "frameskip": 1,
-            "repeat_action_probability": a.sticky_actions,
-            "full_action_space": a.full_action_space,
-            **cfg.kwargs,
-        }
-        if cfg.max_episode_steps is not None:
-            kwargs["max_episode_steps"] = cfg.max_episode_steps * a.frame_skip
-        env = gym.make(cfg.id, render_mode=render_mode, **kwargs)
-        env = gym.wrappers.AtariPreprocessing(
-            env,
-            noop_max=a.noop_max,
-            frame_skip=a.frame_skip,
-            screen_size=a.screen_size,
-            terminal_on_life_loss=a.terminal_on_life_loss and training,
-            grayscale_obs=a.grayscale,
-            grayscale_newaxis=False,
-            scale_obs=False,
-        )
-        if a.grayscale:
-            env = gym.wrappers.FrameStackObservation(env, a.frame_stack)
-        return env
-
-    return make
+    return lambda: make_single(cfg, render_mode)
 
 
 def _thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.Env]:
@@ -96,7 +71,8 @@ def make_vec_env(
 ) -> gym.vector.VectorEnv:
     """Build (and seed, when ``seed`` is given) the vector env described by ``cfg``.
 
-    ``training=False`` builds the evaluation flavour: Atari episodes span all lives.
+    ``training`` is kept for callers; both flavours are the same env now that life-loss terminations
+    are a training-only signal made by the collector.
     """
     check_env_id(cfg.id)
     n = num_envs or cfg.num_envs
@@ -106,12 +82,17 @@ def make_vec_env(
     spec = gym.registry[cfg.id]
     mode = cfg.vectorization
     if mode == "auto":
-        # ALE's own vector env (AtariVectorEnv) preprocesses by its own settings; until those are
-        # mapped from env.atari, Atari uses the Gymnasium wrapper path.
-        native = spec.vector_entry_point is not None and render_mode is None and family != "atari"
+        # Montezuma's Revenge keeps the Gymnasium path, whose env exposes the RAM that gives the room
+        native = (
+            spec.vector_entry_point is not None and render_mode is None and "MontezumaRevenge" not in cfg.id
+        )
         mode = "vector_entry_point" if native else "sync"
     try:
-        if mode == "vector_entry_point":
+        if mode == "vector_entry_point" and family == "atari":
+            from rlstudy.envs.atari import make_fast
+
+            envs = make_fast(cfg, n)
+        elif mode == "vector_entry_point":
             if spec.vector_entry_point is None:
                 raise RLStudyError(f"{cfg.id} has no vectorised implementation; use env.vectorization=sync")
             kwargs = dict(cfg.kwargs)
@@ -119,9 +100,7 @@ def make_vec_env(
                 kwargs["max_episode_steps"] = cfg.max_episode_steps
             envs = gym.make_vec(cfg.id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
         else:
-            thunk = (
-                _atari_thunk(cfg, training, render_mode) if family == "atari" else _thunk(cfg, render_mode)
-            )
+            thunk = _atari_thunk(cfg, render_mode) if family == "atari" else _thunk(cfg, render_mode)
             cls = gym.vector.AsyncVectorEnv if mode == "async" else gym.vector.SyncVectorEnv
             envs = cls([thunk for _ in range(n)])
     except TypeError as e:

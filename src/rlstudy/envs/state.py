@@ -48,6 +48,8 @@ STATELESS_WRAPPERS = {
     "TransformObservation",
     "ClipAction",
     "RescaleAction",
+    "FireReset",
+    "RoomInfo",
 }
 
 

@@ -69,7 +69,7 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-LOG_FILES = ("episodes.csv", "updates.csv", "evals.csv")
+LOG_FILES = ("episodes.csv", "updates.csv", "evals.csv", "actions.csv")
 
 
 def truncate_logs(run_dir: Path, step: int) -> None:
@@ -104,10 +104,17 @@ class RunLogger:
     """All of a run's logs; TensorBoard is optional (``log.tensorboard``). ``purge_step`` (on resume)
     drops TensorBoard events from that step on."""
 
-    def __init__(self, run_dir: Path, tensorboard: bool, purge_step: int | None = None) -> None:
-        self.episodes = CsvLog(run_dir / "episodes.csv", EPISODE_FIELDS)
+    def __init__(
+        self,
+        run_dir: Path,
+        tensorboard: bool,
+        purge_step: int | None = None,
+        episode_extra: tuple[str, ...] = (),
+    ) -> None:
+        self.episodes = CsvLog(run_dir / "episodes.csv", EPISODE_FIELDS + list(episode_extra))
         self.updates = CsvLog(run_dir / "updates.csv", None)
         self.evals = CsvLog(run_dir / "evals.csv", EVAL_FIELDS)
+        self.actions = CsvLog(run_dir / "actions.csv", None)  # global_step, action_0..: counts per update
         self.tb: Any = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
@@ -134,13 +141,13 @@ class RunLogger:
             self.tb.add_scalar("eval/mean_return", row["mean_return"], row["global_step"])
 
     def flush(self) -> None:
-        for log in (self.episodes, self.updates, self.evals):
+        for log in (self.episodes, self.updates, self.evals, self.actions):
             log.flush()
         if self.tb is not None:
             self.tb.flush()
 
     def close(self) -> None:
-        for log in (self.episodes, self.updates, self.evals):
+        for log in (self.episodes, self.updates, self.evals, self.actions):
             log.close()
         if self.tb is not None:
             self.tb.close()

@@ -1,6 +1,10 @@
-"""Encoders chosen from the observation space, and the action-distribution maths the policies share."""
+"""Encoders chosen from the observation space, the action-distribution maths the policies share, and
+the continuous-control heads: bounded deterministic and tanh-Gaussian actors, Q(s, a) and twin-Q critics."""
 
 from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import gymnasium as gym
 import numpy as np
@@ -8,7 +12,9 @@ import torch
 from torch import nn
 
 from rlstudy.config.schema import NetConfig
+from rlstudy.errors import RLStudyError
 from rlstudy.nets.cnn import Encoder, NatureCNN, ThesisCNN
+from rlstudy.nets.mlp import mlp, mlp_out_dim
 
 
 def is_image_space(space: gym.Space) -> bool:
@@ -82,3 +88,145 @@ def gaussian_logp_entropy(
     logp = (-0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI).sum(-1)
     entropy = (0.5 + 0.5 * _LOG_2PI + log_std).sum(-1)
     return logp, entropy
+
+
+# --- continuous control: bounded actions, Q(s, a) critics, the tanh-squashed Gaussian ---------------
+
+
+def box_center_scale(space: gym.spaces.Box) -> tuple[torch.Tensor, torch.Tensor]:
+    """(center, scale) with ``a = center + scale * y`` mapping y in [-1, 1]^A onto the Box bounds."""
+    low, high = np.asarray(space.low, dtype=np.float64), np.asarray(space.high, dtype=np.float64)
+    if not (np.isfinite(low).all() and np.isfinite(high).all()):
+        raise RLStudyError(
+            f"bounded-action algorithms need finite Box bounds, got low={space.low} high={space.high}; "
+            "wrap the env with gymnasium.wrappers.RescaleAction or ClipAction first"
+        )
+    center = torch.as_tensor((high + low) / 2.0, dtype=torch.float32)
+    scale = torch.as_tensor((high - low) / 2.0, dtype=torch.float32)
+    return center, scale
+
+
+class BoundedModule(nn.Module):
+    """Holds the action bounds as buffers that move with ``.to(device)`` but stay out of the state
+    dict and checkpoints: they come from the env's action space, not from learning."""
+
+    center: torch.Tensor
+    scale: torch.Tensor
+
+    def __init__(self, action_space: gym.spaces.Box) -> None:
+        super().__init__()
+        center, scale = box_center_scale(action_space)
+        self.register_buffer("center", center, persistent=False)
+        self.register_buffer("scale", scale, persistent=False)
+
+
+class DeterministicActor(BoundedModule):
+    """mu(s) = center + scale * tanh(MLP(s)): actions (B, A) in env units, inside the bounds."""
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.spaces.Box, net: NetConfig) -> None:
+        super().__init__(action_space)
+        self.encoder = make_encoder(obs_space, net)
+        self.body = mlp(
+            self.encoder.out_dim, net.hidden, flat_dim(action_space), net.activation, net.ortho_init
+        )
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.center + self.scale * torch.tanh(self.body(self.encoder(obs)))
+
+
+class QCritic(BoundedModule):
+    """Q(s, a) -> (B,) for actions (B, A) in env units (rescaled to [-1, 1] before the MLP)."""
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.spaces.Box, net: NetConfig) -> None:
+        super().__init__(action_space)
+        self.encoder = make_encoder(obs_space, net)
+        d = self.encoder.out_dim + flat_dim(action_space)
+        self.body = mlp(d, net.hidden, 1, net.activation, net.ortho_init)
+
+    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        a = (actions - self.center) / self.scale
+        return self.body(torch.cat([self.encoder(obs), a], dim=-1)).squeeze(-1)
+
+
+class TwinQ(nn.Module):
+    """Two independent critics (clipped double Q, Fujimoto et al. 2018, https://arxiv.org/abs/1802.09477)."""
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.spaces.Box, net: NetConfig) -> None:
+        super().__init__()
+        self.q1 = QCritic(obs_space, action_space, net)
+        self.q2 = QCritic(obs_space, action_space, net)
+
+    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(Q1(s, a), Q2(s, a)), each (B,)."""
+        return self.q1(obs, actions), self.q2(obs, actions)
+
+
+@contextmanager
+def frozen(*modules: nn.Module) -> Iterator[None]:
+    """Within the block the modules' parameters take no gradient (e.g. the critics during the actor
+    loss: gradients still flow *through* them to the actions, but none lands *in* them)."""
+    params = [p for m in modules for p in m.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
+
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+"""Clamp of the Gaussian policy's log-std (as SB3's SAC)."""
+_LOG_2 = float(np.log(2.0))
+
+
+def tanh_gaussian_logp(
+    u: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor, scale: torch.Tensor
+) -> torch.Tensor:
+    """log pi(a|s) of ``a = center + scale * tanh(u)``, ``u ~ N(mean, exp(log_std))``; all (B, A) -> (B,).
+
+    Change of variables (Haarnoja et al. 2018, https://arxiv.org/abs/1801.01290, appendix C):
+        log pi(a) = sum_i [ log N(u_i; mean_i, std_i) - log(1 - tanh(u_i)^2) - log(scale_i) ]
+    with the stable form log(1 - tanh(u)^2) = 2 * (log 2 - u - softplus(-2u)), finite for any u
+    (the naive form is log(0) = -inf once |u| > ~9 in float32).
+    """
+    z = (u - mean) * torch.exp(-log_std)
+    normal = -0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI
+    log_det_tanh = 2.0 * (_LOG_2 - u - nn.functional.softplus(-2.0 * u))
+    return (normal - log_det_tanh).sum(-1) - torch.log(scale).sum(-1)
+
+
+def tanh_gaussian_sample(
+    mean: torch.Tensor, log_std: torch.Tensor, center: torch.Tensor, scale: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """A reparameterised sample ``a = center + scale * tanh(mean + std * eps)``, eps ~ N(0, I) from
+    torch's global RNG, and its log-probability: ((B, A) actions in env units, (B,) log pi)."""
+    u = mean + torch.exp(log_std) * torch.randn_like(mean)
+    return center + scale * torch.tanh(u), tanh_gaussian_logp(u, mean, log_std, scale)
+
+
+class TanhGaussianActor(BoundedModule):
+    """SAC's policy: an MLP body, then mean and log-std heads of the pre-tanh Gaussian (B, A)."""
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.spaces.Box, net: NetConfig) -> None:
+        super().__init__(action_space)
+        self.encoder = make_encoder(obs_space, net)
+        d = self.encoder.out_dim
+        self.body = mlp(d, net.hidden, None, net.activation, net.ortho_init)
+        h = mlp_out_dim(d, net.hidden)
+        self.mean = nn.Linear(h, flat_dim(action_space))
+        self.log_std = nn.Linear(h, flat_dim(action_space))
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(mean, log_std) of u, each (B, A); log_std clamped to [LOG_STD_MIN, LOG_STD_MAX]."""
+        x = self.body(self.encoder(obs))
+        return self.mean(x), self.log_std(x).clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(actions (B, A) in env units, log pi (B,)), reparameterised."""
+        mean, log_std = self(obs)
+        return tanh_gaussian_sample(mean, log_std, self.center, self.scale)
+
+    def mode(self, obs: torch.Tensor) -> torch.Tensor:
+        """The deterministic action center + scale * tanh(mean), (B, A)."""
+        return self.center + self.scale * torch.tanh(self(obs)[0])

@@ -1,5 +1,8 @@
 """Stepping a vector env with a policy. Knows nothing of learning.
 
+With ``life_loss_terminal`` (Atari's episodic-life trick) a lost life is reported as ``terminated``
+to the learner while the game, the logged episode and its return go on to the real game over.
+
 Gymnasium 1.x vector envs autoreset on the NEXT step: after an env reports terminated or truncated,
 its next ``step`` ignores the action and returns the first observation of a new episode (reward 0,
 both flags False). That step is marked ``valid = False`` here, so no stored transition ever joins the
@@ -26,6 +29,7 @@ class Episode:
     env: int
     ret: float
     length: int
+    rooms: int | None = None  # distinct rooms visited (Montezuma's Revenge), when the env reports them
 
 
 @dataclass
@@ -55,6 +59,7 @@ class Collector:
         reward_scaler: RewardScaler | None = None,
         clip_reward: bool = False,
         update_stats: bool = True,
+        life_loss_terminal: bool = False,
     ) -> None:
         self.envs = envs
         self.n = envs.num_envs
@@ -64,12 +69,15 @@ class Collector:
         self.reward_scaler = reward_scaler
         self.clip_reward = clip_reward
         self.update_stats = update_stats
+        self.life_loss_terminal = life_loss_terminal
         self.reset(seed)
 
     def reset(self, seed: int | None) -> None:
         """Start fresh episodes in every env."""
-        obs, _ = self.envs.reset(seed=seed)
+        obs, info = self.envs.reset(seed=seed)
         self.obs = self._prepare(obs)
+        self.lives: np.ndarray | None = np.asarray(info["lives"]).copy() if "lives" in info else None
+        self.rooms: list[set[int]] = [set() for _ in range(self.n)]
         self.resetting = np.zeros(self.n, dtype=bool)
         self.ep_return = np.zeros(self.n, dtype=np.float64)
         self.ep_length = np.zeros(self.n, dtype=np.int64)
@@ -81,6 +89,8 @@ class Collector:
             "resetting": self.resetting.copy(),
             "ep_return": self.ep_return.copy(),
             "ep_length": self.ep_length.copy(),
+            "lives": None if self.lives is None else self.lives.copy(),
+            "rooms": [sorted(r) for r in self.rooms],
         }
 
     def load_state_dict(self, s: dict) -> None:
@@ -88,9 +98,13 @@ class Collector:
         self.resetting = np.asarray(s["resetting"], dtype=bool).copy()
         self.ep_return = np.asarray(s["ep_return"], dtype=np.float64).copy()
         self.ep_length = np.asarray(s["ep_length"], dtype=np.int64).copy()
+        self.lives = None if s.get("lives") is None else np.asarray(s["lives"]).copy()
+        self.rooms = [set(r) for r in s.get("rooms", [[] for _ in range(self.n)])]
 
     def _prepare(self, obs: np.ndarray) -> torch.Tensor:
         t = torch.as_tensor(obs, device=self.device)
+        if t.dtype == torch.float64:
+            t = t.float()  # MuJoCo observes float64; networks and replay use float32 (half the memory)
         if self.obs_norm is not None:
             t = self.obs_norm(t, update=self.update_stats)
         return t
@@ -98,21 +112,33 @@ class Collector:
     def step(self, policy: Policy) -> Step:
         obs = self.obs
         actions, extras = policy(obs)
-        next_obs_np, rewards, terminated, truncated, _ = self.envs.step(self.env_actions(actions))
+        next_obs_np, rewards, terminated, truncated, info = self.envs.step(self.env_actions(actions))
         valid = ~self.resetting
         rewards = np.asarray(rewards, dtype=np.float64)
         self.ep_return += np.where(valid, rewards, 0.0)
         self.ep_length += valid
+        if "room" in info:
+            for i in np.flatnonzero(valid):
+                self.rooms[i].add(int(info["room"][i]))
         ended = np.logical_or(terminated, truncated) & valid
         episodes = []
         for i in np.flatnonzero(ended):
-            episodes.append(Episode(int(i), float(self.ep_return[i]), int(self.ep_length[i])))
+            rooms = len(self.rooms[i]) if "room" in info else None
+            episodes.append(Episode(int(i), float(self.ep_return[i]), int(self.ep_length[i]), rooms))
             self.ep_return[i] = 0.0
             self.ep_length[i] = 0
+            self.rooms[i] = set()
         self.resetting = np.logical_or(terminated, truncated)
+        learn_terminated = np.asarray(terminated, dtype=bool)
+        if self.life_loss_terminal and "lives" in info:
+            # training only: a lost life ends the stretch a return may bootstrap across; the game goes on
+            lives = np.asarray(info["lives"])
+            if self.lives is not None:
+                learn_terminated = learn_terminated | (valid & (lives < self.lives))
+            self.lives = lives.copy()
         train_r = np.sign(rewards) if self.clip_reward else rewards
         r = torch.as_tensor(train_r, dtype=torch.float32, device=self.device)
-        term = torch.as_tensor(terminated, device=self.device)
+        term = torch.as_tensor(learn_terminated, device=self.device)
         trunc = torch.as_tensor(truncated, device=self.device)
         valid_t = torch.as_tensor(valid, device=self.device)
         if self.reward_scaler is not None:

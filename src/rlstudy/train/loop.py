@@ -15,18 +15,22 @@ import warnings
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 
 from rlstudy.analysis.evaluate import eval_seed
 from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig
+from rlstudy.data.frames import FrameReplay
 from rlstudy.data.nstep import NStepAccumulator
 from rlstudy.data.replay import PrioritizedReplay, ReplayBuffer
 from rlstudy.data.rollout import Rollout
 from rlstudy.envs.state import capture as capture_envs
 from rlstudy.envs.state import restore as restore_envs
+from rlstudy.errors import RLStudyError
 from rlstudy.io.checkpoint import decode, encode
 from rlstudy.io.logging import RunLogger, truncate_logs
+from rlstudy.nets.heads import is_image_space
 from rlstudy.seeding import set_rng_state
 from rlstudy.train.collect import Collector, Step
 from rlstudy.train.progress import ProgressDisplay
@@ -51,11 +55,13 @@ class Trainer:
             obs_norm=agent.obs_norm,
             reward_scaler=agent.reward_scaler,
             clip_reward=agent.is_atari and cfg.env.atari.clip_reward,
+            life_loss_terminal=agent.is_atari and cfg.env.atari.terminal_on_life_loss,
         )
         if resume is not None:
             truncate_logs(agent.run_dir, agent.global_step)
         purge = agent.global_step + 1 if resume is not None else None
-        self.logger = RunLogger(agent.run_dir, cfg.log.tensorboard, purge_step=purge)
+        extra = ("rooms",) if "MontezumaRevenge" in cfg.env.id else ()
+        self.logger = RunLogger(agent.run_dir, cfg.log.tensorboard, purge_step=purge, episode_extra=extra)
         self.recent: deque[float] = deque(maxlen=cfg.log.return_window)
         space = agent.envs.single_observation_space
         obs_shape = tuple(space.shape or ())
@@ -80,8 +86,21 @@ class Trainer:
             # prioritised replay and n-step returns are options of the algorithms that support them (DQN)
             extras: Any = cfg.algo
             replay_args = (cfg.algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, agent.device)
-            self.replay: ReplayBuffer
-            if getattr(extras, "prioritized", False):
+            self.replay: ReplayBuffer | FrameReplay
+            frames = cfg.algo.replay == "frames" or (cfg.algo.replay == "auto" and is_image_space(space))
+            n_step = int(getattr(extras, "n_step", 1))
+            if frames and (getattr(extras, "prioritized", False) or n_step > 1):
+                raise RLStudyError(
+                    "the frame replay (each Atari frame stored once) does not support prioritized replay or "
+                    "n_step > 1 yet; set algo.replay=plain (stores whole stacks, ~8x the memory) or drop them"
+                )
+            if frames:
+                assert isinstance(act_space, gym.spaces.Discrete) or not is_image_space(space)
+                n_actions = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 1
+                self.replay = FrameReplay(
+                    cfg.algo.buffer_size, obs_shape, agent.envs.num_envs, agent.device, n_actions
+                )
+            elif getattr(extras, "prioritized", False):
                 self.replay = PrioritizedReplay(
                     *replay_args,
                     alpha=extras.priority_alpha,
@@ -93,6 +112,9 @@ class Trainer:
             self.replay_beta0 = float(getattr(extras, "priority_beta", 1.0))
             n = int(getattr(extras, "n_step", 1))
             self.nstep = NStepAccumulator(n, cfg.algo.gamma, agent.envs.num_envs) if n > 1 else None
+        # training action counts since the last update row (discrete actions): RUN_DIR/actions.csv
+        n_act = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 0
+        self.action_counts = torch.zeros(n_act, dtype=torch.long, device=agent.device)
         self.running = False
         self._clock = time.perf_counter()
         self._sps_mark = (agent.global_step, self._clock)
@@ -111,6 +133,7 @@ class Trainer:
             else self.replay.position(),
             "recent": list(self.recent),
             "nstep": None if self.algo.on_policy or self.nstep is None else self.nstep.state_dict(),
+            "action_counts": self.action_counts.clone(),
         }
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -135,6 +158,8 @@ class Trainer:
             self.recent.extend(state["recent"])
             if state["replay"] is not None and not self.algo.on_policy:
                 self.replay.load(resume["arrays"], state["replay"])
+            if state.get("action_counts") is not None:
+                self.action_counts.copy_(state["action_counts"])
             if state.get("nstep") is not None and self.nstep is not None:
                 self.nstep.load_state_dict(state["nstep"])
         set_rng_state(resume["rng"])
@@ -193,6 +218,8 @@ class Trainer:
             r.truncated[t] = s.truncated
             r.valid[t] = s.valid
             self.count(s)
+        if self.action_counts.numel():
+            self.action_counts += torch.bincount(r.actions[r.valid], minlength=self.action_counts.numel())
         r.finish(self.algo.value(self.collector.obs))  # type: ignore[attr-defined]
         r.intrinsic.zero_()  # intrinsic methods write coef * r_int here (their own issue)
         self.log_update(self.algo.update(r))
@@ -208,7 +235,14 @@ class Trainer:
                 s.obs, s.actions, s.rewards, s.next_obs, s.terminated, s.truncated, s.valid
             )
             if ready is not None:
+                assert isinstance(self.replay, ReplayBuffer)  # the frame replay refuses n-step
                 self.replay.add(**ready)
+        elif isinstance(self.replay, FrameReplay):
+            v = s.valid
+            envs = np.flatnonzero(v.cpu().numpy())
+            self.replay.add(
+                s.obs[v], s.actions[v], s.rewards[v], s.next_obs[v], s.terminated[v], s.truncated[v], envs
+            )
         elif s.all_valid:
             self.replay.add(s.obs, s.actions, s.rewards, s.next_obs, s.terminated, s.truncated)
         else:
@@ -217,6 +251,9 @@ class Trainer:
                 s.obs[v], s.actions[v], s.rewards[v], s.next_obs[v], s.terminated[v], s.truncated[v]
             )
         self.count(s)
+        if self.action_counts.numel():
+            acts = s.actions if s.all_valid else s.actions[s.valid]
+            self.action_counts += torch.bincount(acts.long(), minlength=self.action_counts.numel())
         crossed = agent.global_step // cfg.train_freq > before // cfg.train_freq
         if crossed and agent.global_step > cfg.learning_starts:
             sums: dict[str, float] = {}
@@ -256,6 +293,7 @@ class Trainer:
                     "wall_time_s": round(self.wall_time(), 4),
                     "return": ep.ret,
                     "length": ep.length,
+                    **({"rooms": ep.rooms} if ep.rooms is not None else {}),
                 }
             )
         self.algo.set_progress(agent.global_step, agent.episodes)
@@ -275,6 +313,12 @@ class Trainer:
         }
         row.update(terms)
         self.logger.update(row)
+        if self.action_counts.numel():
+            counts = self.action_counts.tolist()
+            self.logger.actions.write(
+                {"global_step": agent.global_step, **{f"action_{i}": c for i, c in enumerate(counts)}}
+            )
+            self.action_counts.zero_()
 
     def recent_mean(self) -> float | None:
         return float(np.mean(self.recent)) if self.recent else None
@@ -288,7 +332,9 @@ class Trainer:
         t0 = time.perf_counter()
         seed = eval_seed(self.cfg.train.seed, agent.evals_done)
         result = agent.evaluate(self.cfg.train.eval_episodes, self.cfg.train.eval_deterministic, seed=seed)
-        self._clock += time.perf_counter() - t0  # evaluation time is not training time
+        spent = time.perf_counter() - t0
+        self._clock += spent  # evaluation time is not training time
+        self._sps_mark = (self._sps_mark[0], self._sps_mark[1] + spent)
         row = {"global_step": agent.global_step, "wall_time_s": round(self.wall_time(), 4)}
         row.update(
             {k: result[k] for k in ("mean_return", "std_return", "min_return", "max_return", "episodes")}

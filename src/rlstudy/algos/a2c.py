@@ -1,0 +1,147 @@
+"""Advantage Actor-Critic (A2C): the synchronous version of A3C (Mnih et al. 2016,
+https://arxiv.org/abs/1602.01783), with Stable-Baselines3's defaults.
+
+N envs step in lockstep for ``n_steps``; then one gradient step on
+
+    loss = -mean[ A_t log pi(a_t | s_t) ] + vf_coef * mean[ (G_t - V(s_t))^2 ] - ent_coef * mean[ H(pi(. | s_t)) ]
+
+with A_t and G_t = A_t + V(s_t) from GAE (``returns.gae``). At ``gae_lambda`` = 1 (the default, as
+in SB3) G_t is the n-step bootstrapped return of the paper: rewards to the end of the rollout (or of
+the episode) plus the discounted V of the state reached; a termination bootstraps nothing, a
+truncation bootstraps V(final observation). Means run over the valid steps only (Gymnasium's
+autoreset steps are masked out). RMSprop (alpha 0.99, eps 1e-5, as SB3) or Adam; global gradient
+clipping; the learning rate may follow a schedule (``lin_X``).
+Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+import torch
+from pydantic import Field
+from torch import nn
+
+from rlstudy.algos.base import Algorithm
+from rlstudy.algos.ppo import ActorCritic
+from rlstudy.algos.reinforce import explained_variance, masked_mean, masked_standardize
+from rlstudy.config.schema import OnPolicyConfig
+from rlstudy.data.rollout import Rollout
+from rlstudy.nets.heads import categorical_logp, categorical_sample, gaussian_logp_entropy
+from rlstudy.returns import gae
+
+
+class A2CConfig(OnPolicyConfig):
+    name: Literal["a2c"] = "a2c"
+    n_steps: int = Field(5, ge=1)
+    """Steps per env in each rollout: the n of the n-step returns."""
+    lr: float | str = 7e-4
+    """Learning rate (constant or lin_X)."""
+    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    """RMSprop (as the paper and SB3) or Adam (uses adam_eps)."""
+    rmsprop_alpha: float = Field(0.99, gt=0.0, lt=1.0)
+    """RMSprop smoothing constant of the squared-gradient average."""
+    rmsprop_eps: float = Field(1e-5, gt=0.0)
+    """RMSprop epsilon (PyTorch's form: added to the root, as SB3 uses it)."""
+    gae_lambda: float = Field(1.0, ge=0.0, le=1.0)
+    """GAE lambda; 1 gives the n-step bootstrapped returns of A2C."""
+    ent_coef: float = Field(0.0, ge=0.0)
+    """Entropy bonus weight."""
+    vf_coef: float = Field(0.5, ge=0.0)
+    """Value loss weight."""
+    normalize_advantage: bool = False
+    """Standardise the advantages over the valid steps of each rollout."""
+    log_std_init: float = 0.0
+    """Initial log-std of the Gaussian policy (Box actions)."""
+
+
+def a2c_loss(
+    rollout: Rollout,
+    logp: torch.Tensor,
+    entropy: torch.Tensor,
+    value: torch.Tensor,
+    cfg: A2CConfig,
+) -> dict[str, torch.Tensor]:
+    """The loss terms on one rollout. ``logp``, ``entropy``, ``value``: (T, N) from the current
+    network at ``rollout.obs`` / ``rollout.actions``; steps with ``rollout.valid`` False count nowhere.
+    The total is loss_policy + vf_coef * loss_value + ent_coef * loss_entropy."""
+    valid = rollout.valid
+    rewards = rollout.rewards + rollout.intrinsic
+    adv, ret = gae(
+        rewards,
+        rollout.values,
+        rollout.next_values,
+        rollout.terminated,
+        rollout.truncated,
+        cfg.gamma,
+        cfg.gae_lambda,
+    )
+    if cfg.normalize_advantage:
+        adv = masked_standardize(adv, valid)
+    return {
+        "loss_policy": -masked_mean(adv.detach() * logp, valid),
+        "loss_value": masked_mean((ret.detach() - value).pow(2), valid),
+        "loss_entropy": -masked_mean(entropy, valid),
+        "explained_variance": explained_variance(rollout.values, ret, valid),
+    }
+
+
+class A2C(Algorithm):
+    name = "a2c"
+    on_policy = True
+    config_cls: ClassVar = A2CConfig
+
+    def __init__(self, cfg: A2CConfig, obs_space, action_space, device, total_steps) -> None:
+        super().__init__(cfg, obs_space, action_space, device, total_steps)
+        self.cfg: A2CConfig = cfg
+        # PPO's separate actor and critic MLPs (it reads cfg.net and cfg.log_std_init only)
+        self.policy = ActorCritic(obs_space, action_space, cfg).to(device)  # type: ignore[arg-type]
+        self.params = list(self.policy.parameters())
+        self.optimizer: torch.optim.Optimizer
+        if cfg.optimizer == "rmsprop":
+            self.optimizer = torch.optim.RMSprop(
+                self.params, lr=self.scheduled(cfg.lr), alpha=cfg.rmsprop_alpha, eps=cfg.rmsprop_eps
+            )
+        else:
+            self.optimizer = self.adam(self.params, cfg)
+
+    def act(
+        self, obs: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        with torch.inference_mode():
+            pi, value = self.policy(obs)
+            if self.discrete:
+                actions = pi.argmax(-1) if deterministic else categorical_sample(pi)
+                logp = categorical_logp(pi, actions)
+            else:
+                actions = pi if deterministic else pi + torch.randn_like(pi) * self.policy.log_std.exp()
+                logp, _ = gaussian_logp_entropy(pi, self.policy.log_std, actions)
+        return actions, {"logp": logp, "value": value}
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        with torch.inference_mode():
+            return self.policy(obs)[1]
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        cfg = self.cfg
+        lr = self.scheduled(cfg.lr)
+        self.set_lr(self.optimizer, lr)
+        T, N = rollout.T, rollout.N
+        pi, value = self.policy(rollout.obs.reshape(T * N, *rollout.obs.shape[2:]))
+        logp, entropy = self.policy.logp_entropy(
+            pi, rollout.actions.reshape(T * N, *rollout.actions.shape[2:])
+        )
+        terms = a2c_loss(rollout, logp.view(T, N), entropy.view(T, N), value.view(T, N), cfg)
+        loss = terms["loss_policy"] + cfg.vf_coef * terms["loss_value"] + cfg.ent_coef * terms["loss_entropy"]
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        terms["grad_norm"] = self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
+        out = self.finite(terms)
+        out["lr"] = lr
+        return out
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {"policy": self.policy}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"optimizer": self.optimizer}

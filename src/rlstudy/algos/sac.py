@@ -1,0 +1,217 @@
+"""Soft Actor-Critic (Haarnoja et al. 2018, https://arxiv.org/abs/1801.01290, and the automatic
+temperature of Haarnoja et al. 2018b, https://arxiv.org/abs/1812.05905), for Box actions.
+Discrete actions: ``sac_discrete`` (algos/sac_discrete.py).
+
+The policy is a tanh-squashed Gaussian, a = center + scale * tanh(u), u ~ N(mean(s), std(s)^2),
+with log pi(a|s) from nets/heads.py (stable tanh correction, minus sum log scale). For a batch
+(s, a, r, s', terminated), with alpha the temperature:
+    critic:  a' ~ pi(.|s'),  y = r + gamma * (1 - terminated) * [min_j Q'_j(s', a') - alpha log pi(a'|s')]
+             L_Q = 1/2 sum_j mean (Q_j(s, a) - y)^2                    (targets under no_grad)
+    actor:   a~ = center + scale * tanh(mean(s) + std(s) * eps),  eps ~ N(0, I)   (reparameterised)
+             L_pi = mean [alpha log pi(a~|s) - min_j Q_j(s, a~)]       (critics frozen)
+    alpha:   L_alpha = -mean log_alpha * (log pi(a~|s) + H_target)     (when alpha = "auto")
+    targets: theta' <- tau * theta + (1 - tau) * theta' after every update.
+H_target = -dim(A) is the heuristic of Haarnoja et al. 2018b for actions in [-1, 1]^A. Our log-probs
+are of env-unit actions, which shifts every entropy by sum log(scale); the target is shifted the same
+way (H_target = -dim(A) + sum log(scale)), so the tuned alpha is the same as in SB3 and the paper.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any, ClassVar, Literal
+
+import gymnasium as gym
+import torch
+from pydantic import Field, field_validator
+from torch import nn
+
+from rlstudy.algos.base import Algorithm
+from rlstudy.config.schema import NetConfig, OffPolicyConfig, Schedule, check_schedule
+from rlstudy.data.replay import Transitions
+from rlstudy.errors import RLStudyError
+from rlstudy.nets.heads import TanhGaussianActor, TwinQ, frozen
+from rlstudy.nets.target import polyak
+
+
+class SACConfig(OffPolicyConfig):
+    name: Literal["sac"] = "sac"
+    lr: Schedule = 3e-4
+    """Adam learning rate of the critics, and of the actor and temperature unless set apart (or lin_X)."""
+    actor_lr: Schedule | None = None
+    """Adam learning rate of the actor; null uses lr."""
+    alpha_lr: Schedule | None = None
+    """Adam learning rate of log alpha; null uses lr."""
+    adam_eps: float = Field(1e-8, gt=0.0)
+    """Adam epsilon (PyTorch's default, as SB3)."""
+    max_grad_norm: float | None = Field(None, gt=0.0)
+    """Clip each network's global gradient norm; null (the default, as in the paper) disables."""
+    net: NetConfig = Field(
+        default_factory=lambda: NetConfig(hidden=[256, 256], activation="relu", ortho_init=False)
+    )
+    """Actor and critic MLP shapes (each gets its own); 256-256 ReLU as the paper and SB3."""
+    buffer_size: int = Field(1_000_000, ge=1)
+    """Replay buffer capacity in transitions."""
+    batch_size: int = Field(256, ge=1)
+    """Transitions per gradient step."""
+    learning_starts: int = Field(100, ge=0)
+    """Environment steps of uniform random actions before the first update."""
+    train_freq: int = Field(1, ge=1)
+    """Update every this many environment steps (counted over all envs)."""
+    tau: float = Field(0.005, gt=0.0, le=1.0)
+    """Polyak coefficient: target <- tau * online + (1 - tau) * target after every update."""
+    alpha: float | Literal["auto"] = "auto"
+    """Entropy temperature: a fixed value, or "auto" to tune log alpha towards target_entropy."""
+    alpha_init: float = Field(1.0, gt=0.0)
+    """auto: the initial temperature (SB3's default 1.0)."""
+    target_entropy: float | Literal["auto"] = "auto"
+    """auto: -dim(A) for actions in [-1, 1]^A (see the module docstring); a number is in env units."""
+
+    @field_validator("alpha")
+    @classmethod
+    def _positive_alpha(cls, v: float | str) -> float | str:
+        if not isinstance(v, str) and v < 0:
+            raise ValueError("the temperature must be >= 0 (or auto)")
+        return v
+
+    @field_validator("actor_lr", "alpha_lr", mode="before")
+    @classmethod
+    def _optional_schedule(cls, v: Any) -> Schedule | None:
+        return None if v is None else check_schedule(v)
+
+
+def sac_critic_loss(q1: torch.Tensor, q2: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:
+    """J_Q of both critics against the one soft target y (eq. 5 of Haarnoja et al.); all (B,)."""
+    loss = 0.5 * (nn.functional.mse_loss(q1, target) + nn.functional.mse_loss(q2, target))
+    return {"loss_critic": loss, "q1_mean": q1.detach().mean(), "q2_mean": q2.detach().mean()}
+
+
+def sac_actor_loss(logp: torch.Tensor, q_pi: torch.Tensor, alpha: torch.Tensor) -> dict[str, torch.Tensor]:
+    """J_pi = mean [alpha log pi(a~|s) - min_j Q_j(s, a~)] (eq. 12); logp and q_pi (B,), alpha ()."""
+    return {"loss_actor": (alpha * logp - q_pi).mean(), "entropy": -logp.detach().mean()}
+
+
+def sac_alpha_loss(
+    log_alpha: torch.Tensor, logp: torch.Tensor, target_entropy: float
+) -> dict[str, torch.Tensor]:
+    """J(alpha) = -mean log_alpha * (log pi + H_target) (2018b, eq. 18, in log alpha as the authors'
+    code): alpha grows while the entropy -log pi is below the target and shrinks above it."""
+    return {"loss_alpha": -(log_alpha * (logp.detach() + target_entropy)).mean()}
+
+
+class SAC(Algorithm):
+    name = "sac"
+    on_policy = False
+    config_cls: ClassVar = SACConfig
+    action_spaces = (gym.spaces.Box,)
+
+    @classmethod
+    def check_spaces(cls, obs_space: gym.Space, action_space: gym.Space) -> None:
+        if isinstance(action_space, gym.spaces.Discrete):
+            raise RLStudyError(
+                f"sac needs Box actions but this env has {action_space}; use sac_discrete for Discrete actions"
+            )
+        super().check_spaces(obs_space, action_space)
+
+    def __init__(self, cfg: SACConfig, obs_space, action_space, device, total_steps) -> None:
+        super().__init__(cfg, obs_space, action_space, device, total_steps)
+        self.cfg: SACConfig = cfg
+        self.actor = TanhGaussianActor(obs_space, action_space, cfg.net).to(device)
+        self.critic = TwinQ(obs_space, action_space, cfg.net).to(device)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_params = list(self.actor.parameters())
+        self.critic_params = list(self.critic.parameters())
+        self.actor_optimizer = self.adam(self.actor_params, cfg, lr=cfg.actor_lr)
+        self.critic_optimizer = self.adam(self.critic_params, cfg)
+        self.auto_alpha = cfg.alpha == "auto"
+        init = cfg.alpha_init if cfg.alpha == "auto" else float(cfg.alpha)
+        self.fixed_alpha = torch.tensor(init, device=device)
+        self.log_alpha = torch.tensor(
+            math.log(max(init, 1e-30)), device=device, requires_grad=self.auto_alpha
+        )
+        self.alpha_optimizer = self.adam([self.log_alpha], cfg, lr=cfg.alpha_lr) if self.auto_alpha else None
+        if cfg.target_entropy == "auto":
+            self.target_entropy = -float(self.actor.scale.numel()) + float(torch.log(self.actor.scale).sum())
+        else:
+            self.target_entropy = float(cfg.target_entropy)
+
+    def act(
+        self, obs: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        with torch.inference_mode():
+            actions = self.actor.mode(obs) if deterministic else self.actor.sample(obs)[0]
+        return actions, {}
+
+    @property
+    def alpha(self) -> torch.Tensor:
+        """The current temperature as a constant () tensor (no gradient, no host sync)."""
+        return self.log_alpha.detach().exp() if self.auto_alpha else self.fixed_alpha
+
+    # --- the losses on a batch ------------------------------------------------------------------
+    def critic_terms(self, batch: Transitions, alpha: torch.Tensor) -> dict[str, torch.Tensor]:
+        with torch.no_grad():
+            next_actions, next_logp = self.actor.sample(batch.next_obs)
+            q1_next, q2_next = self.critic_target(batch.next_obs, next_actions)
+            next_v = torch.min(q1_next, q2_next) - alpha * next_logp
+            rewards = batch.rewards + batch.intrinsic
+            target = rewards + batch.discount(self.cfg.gamma) * (1.0 - batch.terminated) * next_v
+        q1, q2 = self.critic(batch.obs, batch.actions)
+        return sac_critic_loss(q1, q2, target)
+
+    def actor_terms(
+        self, batch: Transitions, alpha: torch.Tensor
+    ) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """The actor's loss terms, and log pi of its fresh samples (B,) for the temperature loss."""
+        actions, logp = self.actor.sample(batch.obs)
+        with frozen(self.critic):
+            q1, q2 = self.critic(batch.obs, actions)
+        return sac_actor_loss(logp, torch.min(q1, q2), alpha), logp
+
+    def update(self, batch: Transitions) -> dict[str, float]:
+        cfg = self.cfg
+        self.set_lr(self.critic_optimizer, self.scheduled(cfg.lr))
+        self.set_lr(self.actor_optimizer, self.scheduled(cfg.lr if cfg.actor_lr is None else cfg.actor_lr))
+        alpha = self.alpha
+        terms = self.critic_terms(batch, alpha)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        terms["loss_critic"].backward()
+        self.clip_and_step(self.critic_optimizer, self.critic_params, cfg.max_grad_norm)
+        actor, logp = self.actor_terms(batch, alpha)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor["loss_actor"].backward()
+        self.clip_and_step(self.actor_optimizer, self.actor_params, cfg.max_grad_norm)
+        terms.update(actor)
+        if self.alpha_optimizer is not None:
+            self.set_lr(
+                self.alpha_optimizer, self.scheduled(cfg.lr if cfg.alpha_lr is None else cfg.alpha_lr)
+            )
+            temperature = sac_alpha_loss(self.log_alpha, logp, self.target_entropy)
+            self.alpha_optimizer.zero_grad(set_to_none=True)
+            temperature["loss_alpha"].backward()
+            self.alpha_optimizer.step()
+            terms.update(temperature)
+        polyak(self.critic_target, self.critic, cfg.tau)
+        terms["alpha"] = alpha
+        return self.finite(terms)
+
+    # --- state ----------------------------------------------------------------------------------
+    def modules(self) -> dict[str, nn.Module]:
+        return {"actor": self.actor, "critic": self.critic, "critic_target": self.critic_target}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        out: dict[str, torch.optim.Optimizer] = {
+            "actor": self.actor_optimizer,
+            "critic": self.critic_optimizer,
+        }
+        if self.alpha_optimizer is not None:
+            out["alpha"] = self.alpha_optimizer
+        return out
+
+    def extra_state(self) -> dict[str, Any]:
+        return {"log_alpha": self.log_alpha.detach().clone()}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        if "log_alpha" in state:
+            with torch.no_grad():
+                self.log_alpha.copy_(state["log_alpha"])

@@ -1,0 +1,173 @@
+"""Replay for stacked frames that stores each frame once (Atari).
+
+A transition's observation is a stack of the last k frames, and its next observation shares k - 1 of
+them; storing both stacks costs 2k frames per transition, storing each frame once costs about one.
+Each env gets its own ring of frames (frames of different envs never mix), and each transition keeps
+the position of its newest observation frame and of its episode's first frame. Stacks are rebuilt at
+sample time: slots before the episode's first frame repeat that frame (DESIGN.md rule 5), so no
+sampled stack ever mixes two episodes. The next observation's newest frame follows the observation's.
+
+Memory: frames take ``1.01 x H x W`` bytes per transition (1% slack for the first frame of each
+episode), metadata 21 bytes, so 84x84 frames cost about 7,148 bytes per transition (the limit asked of
+this buffer is 1.02 x 84 x 84 = 7,197).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from rlstudy.data.replay import Transitions, available_memory_bytes
+from rlstudy.errors import RLStudyError
+
+FRAME_SLACK = 1.01
+META_BYTES = 2 + 8 + 8 + 1 + 1 + 1  # action (int16), frame position, episode start, flags, env, pad
+
+
+def frame_replay_bytes(capacity: int, frame_shape: tuple[int, ...], num_envs: int) -> int:
+    per_env = math.ceil(capacity / num_envs * FRAME_SLACK) + 8
+    return num_envs * per_env * int(np.prod(frame_shape)) + capacity * (META_BYTES + 4)
+
+
+class FrameReplay:
+    """Uniform replay over (stack, action, reward, next stack, terminated, truncated), frames stored once.
+
+    ``add`` takes full stacks (B, k, H, W) uint8 with the env index of each row, in the order the
+    envs produced them; transitions of one env must arrive in time order.
+    """
+
+    def __init__(
+        self, capacity: int, obs_shape: tuple[int, ...], num_envs: int, device: torch.device, n_actions: int
+    ) -> None:
+        self.k = obs_shape[0]
+        self.frame_shape = tuple(obs_shape[1:])
+        need = frame_replay_bytes(capacity, self.frame_shape, num_envs)
+        free = available_memory_bytes()
+        if free is not None and need > 0.9 * free:
+            raise RLStudyError(
+                f"frame replay of {capacity:,} transitions needs about {need / 2**30:.2f} GiB but only "
+                f"{free / 2**30:.2f} GiB is available; lower algo.buffer_size"
+            )
+        if n_actions > 32767:
+            raise RLStudyError("frame replay stores actions as int16; this env has too many actions")
+        self.capacity, self.num_envs, self.device = capacity, num_envs, device
+        self.env_capacity = math.ceil(capacity / num_envs * FRAME_SLACK) + 8
+        self.frames = np.zeros((num_envs, self.env_capacity, *self.frame_shape), dtype=np.uint8)
+        self.written = np.zeros(num_envs, dtype=np.int64)  # frames ever written per env
+        self.open = np.zeros(num_envs, dtype=bool)  # env has an episode in progress in the buffer
+        self.start = np.zeros(num_envs, dtype=np.int64)  # absolute index of that episode's first frame
+        self.actions = np.zeros(capacity, dtype=np.int16)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=np.bool_)
+        self.truncated = np.zeros(capacity, dtype=np.bool_)
+        self.env = np.zeros(capacity, dtype=np.uint8 if num_envs < 256 else np.int32)
+        self.frame = np.zeros(capacity, dtype=np.int64)  # absolute index of obs's newest frame
+        self.ep_start = np.zeros(capacity, dtype=np.int64)
+        self.pos = 0
+        self.size = 0
+
+    def bytes_per_transition(self) -> float:
+        total = self.frames.nbytes + sum(
+            a.nbytes for a in (self.actions, self.rewards, self.terminated, self.truncated, self.env)
+        )
+        total += self.frame.nbytes + self.ep_start.nbytes
+        return total / self.capacity
+
+    def _push(self, env: int, frame: np.ndarray) -> int:
+        idx = int(self.written[env])
+        self.frames[env, idx % self.env_capacity] = frame
+        self.written[env] += 1
+        return idx
+
+    def add(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        terminated: torch.Tensor,
+        truncated: torch.Tensor,
+        envs: np.ndarray,
+    ) -> None:
+        o = obs.cpu().numpy()
+        nxt = next_obs[:, -1].cpu().numpy()
+        a = actions.cpu().numpy()
+        r = rewards.cpu().numpy()
+        te = terminated.cpu().numpy().astype(bool)
+        tr = truncated.cpu().numpy().astype(bool)
+        for j, e in enumerate(np.asarray(envs).tolist()):
+            if not self.open[e]:
+                # first transition of an episode: store its first frame (the newest of the reset stack)
+                self.start[e] = self._push(e, o[j, -1])
+                self.open[e] = True
+            f = int(self.written[e]) - 1  # obs's newest frame is the last one stored for this env
+            self._push(e, nxt[j])
+            i = self.pos
+            self.actions[i], self.rewards[i] = a[j], r[j]
+            self.terminated[i], self.truncated[i] = te[j], tr[j]
+            self.env[i], self.frame[i], self.ep_start[i] = e, f, self.start[e]
+            self.pos = (self.pos + 1) % self.capacity
+            self.size = min(self.size + 1, self.capacity)
+            if te[j] or tr[j]:
+                self.open[e] = False
+
+    def _valid(self, idx: np.ndarray) -> np.ndarray:
+        """Transitions whose oldest needed frame is still in their env's ring."""
+        e = self.env[idx].astype(np.int64)
+        oldest = np.maximum(self.frame[idx] - (self.k - 1), self.ep_start[idx])
+        return oldest > self.written[e] - self.env_capacity
+
+    def _stacks(self, idx: np.ndarray, newest: np.ndarray) -> np.ndarray:
+        e = self.env[idx].astype(np.int64)
+        offsets = np.arange(-(self.k - 1), 1)
+        pos = np.maximum(newest[:, None] + offsets[None, :], self.ep_start[idx][:, None])
+        return self.frames[e[:, None], pos % self.env_capacity]
+
+    def sample(self, batch_size: int) -> Transitions:
+        idx = torch.randint(0, self.size, (batch_size,)).numpy()
+        bad = ~self._valid(idx)
+        while bad.any():  # rare: the frames of the oldest transitions were overwritten
+            idx[bad] = torch.randint(0, self.size, (int(bad.sum()),)).numpy()
+            bad = ~self._valid(idx)
+        return self.gather(idx)
+
+    def gather(self, idx: np.ndarray) -> Transitions:
+        dev = self.device
+        obs = self._stacks(idx, self.frame[idx])
+        nxt = self._stacks(idx, self.frame[idx] + 1)
+        return Transitions(
+            obs=torch.from_numpy(obs).to(dev),
+            actions=torch.from_numpy(self.actions[idx].astype(np.int64)).to(dev),
+            rewards=torch.from_numpy(self.rewards[idx]).to(dev),
+            next_obs=torch.from_numpy(nxt).to(dev),
+            terminated=torch.from_numpy(self.terminated[idx].astype(np.float32)).to(dev),
+            truncated=torch.from_numpy(self.truncated[idx].astype(np.float32)).to(dev),
+            intrinsic=torch.zeros(len(idx), device=dev),
+            indices=torch.from_numpy(idx),
+        )
+
+    # --- checkpoint state ---------------------------------------------------------------------
+    META = ("actions", "rewards", "terminated", "truncated", "env", "frame", "ep_start")
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {f"frames_{k}": getattr(self, k)[: self.size] for k in self.META}
+        out["frames_frames"] = self.frames
+        out["frames_written"] = self.written
+        out["frames_open"] = self.open
+        out["frames_start"] = self.start
+        return out
+
+    def position(self) -> dict[str, int]:
+        return {"pos": self.pos, "size": self.size}
+
+    def load(self, arrays: dict[str, np.ndarray], position: dict[str, int]) -> None:
+        n = int(position["size"])
+        for k in self.META:
+            getattr(self, k)[:n] = arrays[f"frames_{k}"]
+        self.frames[...] = arrays["frames_frames"]
+        self.written[...] = arrays["frames_written"]
+        self.open[...] = arrays["frames_open"]
+        self.start[...] = arrays["frames_start"]
+        self.pos, self.size = int(position["pos"]), n
