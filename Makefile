@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -c constraints.txt torch==2.13.0
-	$(BIN)/pip install -q -c constraints.txt -e ".[dev,bench]"
+	$(BIN)/pip install -q -c constraints.txt -e ".[dev]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -36,8 +36,12 @@ test: lint typecheck
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow tests/learning
 
+# side-by-side with Stable-Baselines3 (a bench-only dependency); tens of minutes on 2 cores
 bench: $(STAMP)
+	$(BIN)/pip install -q -c constraints.txt -e ".[bench]"
 	$(BIN)/python benchmarks/bench_cartpole.py
+	$(BIN)/python benchmarks/bench_atari.py
+	$(BIN)/python benchmarks/bench_continuous.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

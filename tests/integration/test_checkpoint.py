@@ -92,3 +92,21 @@ def test_pickle_payload_is_refused(tmp_path: Path, quiet_overrides) -> None:
     with pytest.raises(RLStudyError, match="cannot be loaded safely"):
         load_checkpoint(final)
     assert not marker.exists()
+
+
+def test_checkpoint_of_another_run_or_format_is_refused(tmp_path: Path, quiet_overrides) -> None:
+    import json
+
+    agent = rlstudy.create(
+        "ppo", "CartPole-v1", run_dir=tmp_path / "run", quiet=True, overrides=quiet_overrides
+    )
+    agent.train(300)
+    agent.close()
+    meta_path = tmp_path / "run" / "checkpoints" / "final" / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    meta_path.write_text(json.dumps({**meta, "algo": "dqn"}))
+    with pytest.raises(RLStudyError, match="is for dqn on CartPole-v1, but the run is ppo on CartPole-v1"):
+        rlstudy.load(tmp_path / "run" / "checkpoints" / "final")
+    meta_path.write_text(json.dumps({**meta, "format_version": 99}))
+    with pytest.raises(RLStudyError, match="format version 99"):
+        load_checkpoint(tmp_path / "run" / "checkpoints" / "final")

@@ -22,8 +22,9 @@ import os, sys
 import rlstudy
 from rlstudy.train.loop import Trainer
 
-run_dir, algo, total, every, extra = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5:]
-agent = rlstudy.create(algo, "CartPole-v1", run_dir=run_dir, quiet=True, seed=1, total_steps=total,
+run_dir, algo, env_id, total, every = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
+extra = sys.argv[6:]
+agent = rlstudy.create(algo, env_id, run_dir=run_dir, quiet=True, seed=1, total_steps=total,
                        overrides=[f"checkpoint.every_steps={every}", *extra])
 original = Trainer.maybe_checkpoint
 state = {"deadline": None}
@@ -102,13 +103,22 @@ CASES["rainbow"] = (
 )
 
 
-@pytest.mark.parametrize("case", ["ppo", "dqn", "rainbow"])
+CASES["sac"] = (
+    1200,
+    600,
+    ["log.tensorboard=false", "train.eval_every=300", "train.eval_episodes=1", "algo.learning_starts=200"],
+)
+ALGO = {"ppo": "ppo", "dqn": "dqn", "rainbow": "dqn", "sac": "sac"}
+ENV = {"sac": "Pendulum-v1"}
+
+
+@pytest.mark.parametrize("case", ["ppo", "dqn", "rainbow", "sac"])
 def test_killed_and_resumed_equals_uninterrupted(tmp_path: Path, case: str) -> None:
     total, every, extra = CASES[case]
-    algo = "ppo" if case == "ppo" else "dqn"
+    algo, env_id = ALGO[case], ENV.get(case, "CartPole-v1")
     whole = rlstudy.create(
         algo,
-        "CartPole-v1",
+        env_id,
         run_dir=tmp_path / "whole",
         quiet=True,
         seed=1,
@@ -120,7 +130,7 @@ def test_killed_and_resumed_equals_uninterrupted(tmp_path: Path, case: str) -> N
 
     cut = tmp_path / "cut"
     p = subprocess.run(
-        [sys.executable, "-c", KILL_AFTER_CHECKPOINT, str(cut), algo, str(total), str(every), *extra],
+        [sys.executable, "-c", KILL_AFTER_CHECKPOINT, str(cut), algo, env_id, str(total), str(every), *extra],
         capture_output=True,
         text=True,
         timeout=300,

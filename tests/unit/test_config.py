@@ -105,3 +105,19 @@ def test_partial_net_override_keeps_the_algorithms_own_net_defaults() -> None:
     cfg = build_config("dqn", "Acrobot-v1", overrides=["algo.net.hidden=[128]"])
     assert cfg.algo.net.hidden == [128]
     assert cfg.algo.net.activation == "relu" and cfg.algo.net.ortho_init is False  # DQN's, not NetConfig's
+
+
+def test_walkers_preset_values() -> None:
+    assert "walkers" in presets()
+    sac = build_config("sac", "Ant-v5", config="walkers")
+    assert sac.algo.net.hidden == [256, 256] and sac.algo.net.activation == "relu"
+    assert (sac.algo.train_freq, sac.algo.gradient_steps, sac.algo.learning_starts) == (64, 64, 4096)
+    assert sac.algo.batch_size == 128 and sac.algo.alpha == 0.5 and sac.algo.lr == 5e-4
+    assert sac.algo.gamma == 0.99 and sac.algo.tau == 0.005
+    ddpg = build_config("ddpg", "Pendulum-v1", config="walkers")
+    assert ddpg.algo.batch_size == 128 and ddpg.algo.lr == 1e-3 and ddpg.algo.tau == 0.005
+    assert ddpg.algo.noise == "gaussian" and ddpg.algo.noise_std == 0.1 and ddpg.algo.train_freq == 64
+    assert ddpg.algo.net.hidden == [256, 256]  # the preset's net wins over the Pendulum default 400-300
+    assert build_config("reinforce", "CartPole-v1", config="walkers").algo.lr == 3e-4
+    a2c = build_config("a2c", "CartPole-v1", config="walkers")
+    assert a2c.algo.lr == 3e-4 and a2c.algo.gamma == 0.99 and a2c.algo.net.activation == "relu"

@@ -211,3 +211,17 @@ def test_rooms_plot_only_for_runs_that_log_rooms(tmp_path: Path) -> None:
     assert_png(p.path)
     np.testing.assert_array_equal(p.series["a/rooms"][0], [10, 20, 30])
     np.testing.assert_array_equal(p.series["a/rooms"][1], [1, 3, 2])
+
+
+def test_training_action_distribution_equals_actions_csv(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "actions.csv").write_text("global_step,action_0,action_1,action_2\n10,5,5,0\n20,1,2,7\n")
+    p = plots.training_actions([run], tmp_path / "out")
+    assert p is not None
+    assert_png(p.path)
+    steps, share0 = p.series["run/train/0"]
+    np.testing.assert_allclose(steps, [10, 20])
+    np.testing.assert_allclose(share0, [0.5, 0.1])
+    np.testing.assert_allclose(p.series["run/train/2"][1], [0.0, 0.7])
+    assert plots.training_actions([tmp_path / "out"], tmp_path / "o2") is None  # no actions.csv: no plot

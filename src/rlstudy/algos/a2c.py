@@ -23,11 +23,10 @@ from pydantic import Field
 from torch import nn
 
 from rlstudy.algos.base import Algorithm
-from rlstudy.algos.ppo import ActorCritic
 from rlstudy.algos.reinforce import explained_variance, masked_mean, masked_standardize
 from rlstudy.config.schema import OnPolicyConfig
 from rlstudy.data.rollout import Rollout
-from rlstudy.nets.heads import categorical_logp, categorical_sample, gaussian_logp_entropy
+from rlstudy.nets.actor_critic import ActorCritic
 from rlstudy.returns import gae
 
 
@@ -95,7 +94,7 @@ class A2C(Algorithm):
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: A2CConfig = cfg
         # PPO's separate actor and critic MLPs (it reads cfg.net and cfg.log_std_init only)
-        self.policy = ActorCritic(obs_space, action_space, cfg).to(device)  # type: ignore[arg-type]
+        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init).to(device)
         self.params = list(self.policy.parameters())
         self.optimizer: torch.optim.Optimizer
         if cfg.optimizer == "rmsprop":
@@ -108,19 +107,10 @@ class A2C(Algorithm):
     def act(
         self, obs: torch.Tensor, deterministic: bool = False
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        with torch.inference_mode():
-            pi, value = self.policy(obs)
-            if self.discrete:
-                actions = pi.argmax(-1) if deterministic else categorical_sample(pi)
-                logp = categorical_logp(pi, actions)
-            else:
-                actions = pi if deterministic else pi + torch.randn_like(pi) * self.policy.log_std.exp()
-                logp, _ = gaussian_logp_entropy(pi, self.policy.log_std, actions)
-        return actions, {"logp": logp, "value": value}
+        return self.policy.act(obs, deterministic)
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
-        with torch.inference_mode():
-            return self.policy(obs)[1]
+        return self.policy.value(obs)
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         cfg = self.cfg

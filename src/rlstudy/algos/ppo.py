@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any, ClassVar, Literal
 
-import gymnasium as gym
 import torch
 from pydantic import Field, field_validator
 from torch import nn
@@ -18,15 +17,7 @@ from torch import nn
 from rlstudy.algos.base import Algorithm
 from rlstudy.config.schema import OnPolicyConfig, Schedule, check_schedule
 from rlstudy.data.rollout import Rollout
-from rlstudy.nets.cnn import ImageEncoder
-from rlstudy.nets.heads import (
-    categorical_logp,
-    categorical_logp_entropy,
-    categorical_sample,
-    gaussian_logp_entropy,
-    make_encoder,
-)
-from rlstudy.nets.mlp import mlp
+from rlstudy.nets.actor_critic import ActorCritic
 from rlstudy.returns import gae
 
 
@@ -89,43 +80,6 @@ def ppo_loss(
     return terms
 
 
-class ActorCritic(nn.Module):
-    """Separate actor and critic MLPs for vector observations; one shared encoder for pixels."""
-
-    def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: PPOConfig) -> None:
-        super().__init__()
-        net = cfg.net
-        self.discrete = isinstance(action_space, gym.spaces.Discrete)
-        if isinstance(action_space, gym.spaces.Discrete):
-            out = int(action_space.n)
-        else:
-            assert action_space.shape is not None
-            out = int(action_space.shape[0])
-        enc = make_encoder(obs_space, net)
-        self.shared = isinstance(enc, ImageEncoder)
-        ortho = net.ortho_init
-        if self.shared:
-            self.encoder = enc
-            self.actor = mlp(enc.out_dim, [], out, ortho_init=ortho, out_gain=0.01)
-            self.critic = mlp(enc.out_dim, [], 1, ortho_init=ortho, out_gain=1.0)
-        else:
-            self.encoder = enc  # flatten / one-hot, no parameters
-            self.actor = mlp(enc.out_dim, net.hidden, out, net.activation, ortho, out_gain=0.01)
-            self.critic = mlp(enc.out_dim, net.hidden, 1, net.activation, ortho, out_gain=1.0)
-        if not self.discrete:
-            self.log_std = nn.Parameter(torch.full((out,), cfg.log_std_init))
-
-    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(policy output: logits or mean (B, A), value (B,))."""
-        x = self.encoder(obs)
-        return self.actor(x), self.critic(x).squeeze(-1)
-
-    def logp_entropy(self, pi: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if self.discrete:
-            return categorical_logp_entropy(pi, actions)
-        return gaussian_logp_entropy(pi, self.log_std, actions)
-
-
 class PPO(Algorithm):
     name = "ppo"
     on_policy = True
@@ -134,26 +88,17 @@ class PPO(Algorithm):
     def __init__(self, cfg: PPOConfig, obs_space, action_space, device, total_steps) -> None:
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: PPOConfig = cfg
-        self.policy = ActorCritic(obs_space, action_space, cfg).to(device)
+        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init).to(device)
         self.params = list(self.policy.parameters())
         self.optimizer = self.adam(self.params, cfg)
 
     def act(
         self, obs: torch.Tensor, deterministic: bool = False
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        with torch.inference_mode():
-            pi, value = self.policy(obs)
-            if self.discrete:
-                actions = pi.argmax(-1) if deterministic else categorical_sample(pi)
-                logp = categorical_logp(pi, actions)
-            else:
-                actions = pi if deterministic else pi + torch.randn_like(pi) * self.policy.log_std.exp()
-                logp, _ = gaussian_logp_entropy(pi, self.policy.log_std, actions)
-        return actions, {"logp": logp, "value": value}
+        return self.policy.act(obs, deterministic)
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
-        with torch.inference_mode():
-            return self.policy(obs)[1]
+        return self.policy.value(obs)
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         cfg = self.cfg

@@ -24,10 +24,9 @@ from pydantic import Field
 from torch import nn
 
 from rlstudy.algos.base import Algorithm
-from rlstudy.algos.ppo import ActorCritic
 from rlstudy.config.schema import OnPolicyConfig
 from rlstudy.data.rollout import Rollout
-from rlstudy.nets.heads import categorical_logp, categorical_sample, gaussian_logp_entropy
+from rlstudy.nets.actor_critic import ActorCritic
 from rlstudy.returns import discounted
 
 
@@ -115,30 +114,22 @@ class Reinforce(Algorithm):
         self.cfg: ReinforceConfig = cfg
         # PPO's separate actor and critic MLPs (it reads cfg.net and cfg.log_std_init only);
         # without a baseline the critic is never trained or used.
-        self.policy = ActorCritic(obs_space, action_space, cfg).to(device)  # type: ignore[arg-type]
+        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init).to(device)
         self.params = list(self.policy.parameters())
         self.optimizer = self.adam(self.params, cfg)
 
     def act(
         self, obs: torch.Tensor, deterministic: bool = False
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        with torch.inference_mode():
-            pi, value = self.policy(obs)
-            if self.discrete:
-                actions = pi.argmax(-1) if deterministic else categorical_sample(pi)
-                logp = categorical_logp(pi, actions)
-            else:
-                actions = pi if deterministic else pi + torch.randn_like(pi) * self.policy.log_std.exp()
-                logp, _ = gaussian_logp_entropy(pi, self.policy.log_std, actions)
-            if not self.cfg.baseline:
-                value = torch.zeros_like(value)
-        return actions, {"logp": logp, "value": value}
+        actions, extras = self.policy.act(obs, deterministic)
+        if not self.cfg.baseline:
+            extras["value"] = torch.zeros_like(extras["value"])  # pure Monte-Carlo: no V anywhere
+        return actions, extras
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """V(s) for bootstrapping the rollout end; 0 without a baseline (pure Monte-Carlo)."""
-        with torch.inference_mode():
-            v = self.policy(obs)[1]
-            return v if self.cfg.baseline else torch.zeros_like(v)
+        v = self.policy.value(obs)
+        return v if self.cfg.baseline else torch.zeros_like(v)
 
     def update(self, rollout: Rollout) -> dict[str, float]:
         cfg = self.cfg

@@ -9,8 +9,8 @@
 - ``rooms.png``: Montezuma's Revenge only, distinct rooms visited per training episode (the
   ``rooms`` column the trainer logs for it).
 - ``action_distribution.png``: the share of each action (ALE names for Atari) in each run's newest
-  evaluation (``RUN_DIR/eval/eval_step<N>.json``, written by ``rlstudy evaluate``). The trainer does
-  not log its actions yet, so only the evaluation distribution is drawn.
+  evaluation (``RUN_DIR/eval/eval_step<N>.json``, written by ``rlstudy evaluate``).
+- ``training_actions.png``: each action's share of the training steps over time (``actions.csv``).
 
 Every function returns a ``Plot``: the PNG's path and the series drawn, read back from the matplotlib
 artists (lines, scatter points, bar heights) keyed ``"<run label>/<series>"``.
@@ -312,6 +312,36 @@ def action_distribution(run_dirs: list[Path], out: Path) -> Plot | None:
     return _finish(fig, [ax], out / "action_distribution.png")
 
 
+def training_actions(run_dirs: list[Path], out: Path) -> Plot | None:
+    """The training action distribution over time (actions.csv): per run, each action's share of the
+    steps between two updates, against environment steps; action names from the run's newest
+    evaluation when it has them. None when no run logged discrete actions."""
+    found = []
+    for rd, label in zip(run_dirs, run_labels(run_dirs), strict=True):
+        rows = read_csv(rd / "actions.csv")
+        if rows:
+            found.append((rd, label, rows))
+    if not found:
+        return None
+    plt = _plt()
+    fig, axes = plt.subplots(len(found), 1, figsize=(8, 3.2 * len(found)), squeeze=False)
+    for ax, (rd, label, rows) in zip(axes[:, 0], found, strict=True):
+        cols = [k for k in rows[0] if k.startswith("action_")]
+        steps = np.array([float(r["global_step"]) for r in rows])
+        counts = np.array([[float(r[c]) for c in cols] for r in rows])
+        shares = counts / np.maximum(counts.sum(1, keepdims=True), 1.0)
+        evals = read_evals(rd)
+        names = evals[-1].get("action_names") if evals else None
+        if not names or len(names) != len(cols):
+            names = [c.removeprefix("action_") for c in cols]
+        for j, name in enumerate(names):
+            ax.plot(steps, shares[:, j], color=f"C{j % 10}", label=str(name), gid=f"{label}/train/{name}")
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("share of training steps")
+        ax.set_title(f"Training action distribution: {label}")
+    return _finish(fig, list(axes[:, 0]), out / "training_actions.png")
+
+
 def plot_all(run_dirs: list[Path], out: Path, window: int = 20) -> list[Plot]:
     plots = [
         learning_curve(run_dirs, out, window),
@@ -319,7 +349,12 @@ def plot_all(run_dirs: list[Path], out: Path, window: int = 20) -> list[Plot]:
         reward_curves(run_dirs, out, window),
         episode_lengths(run_dirs, out, window),
     ]
-    for extra in (rooms_per_episode(run_dirs, out, window), action_distribution(run_dirs, out)):
+    extras = (
+        rooms_per_episode(run_dirs, out, window),
+        action_distribution(run_dirs, out),
+        training_actions(run_dirs, out),
+    )
+    for extra in extras:
         if extra is not None:
             plots.append(extra)
     return plots

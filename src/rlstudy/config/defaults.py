@@ -147,8 +147,39 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     },
 }
 
+ZOO_PENDULUM_TD3: dict[str, Any] = {
+    "algo": {
+        "gamma": 0.98,
+        "buffer_size": 200_000,
+        "learning_starts": 10_000,
+        "lr": 1e-3,
+        "train_freq": 1,
+        "gradient_steps": 1,
+        "noise": "gaussian",
+        "noise_std": 0.05,
+        "net": {"hidden": [400, 300], "activation": "relu", "ortho_init": False},
+    },
+    "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
+}
+
 ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # zoo ppo.yml CartPole-v1
+    # zoo ppo.yml Pendulum-v1 without gSDE (not implemented here): normalised obs and rewards, 4 envs,
+    # 1024-step rollouts, gamma 0.9, lr 1e-3, 10 epochs
+    ("ppo", "Pendulum-v1"): {
+        "env": {"num_envs": 4, "normalize_obs": True, "normalize_reward": True},
+        "algo": {
+            "n_steps": 1024,
+            "batch_size": 64,
+            "gae_lambda": 0.95,
+            "gamma": 0.9,
+            "epochs": 10,
+            "ent_coef": 0.0,
+            "lr": 1e-3,
+            "clip": 0.2,
+        },
+        "train": {"total_steps": 200_000, "eval_every": 10_000, "eval_episodes": 20},
+    },
     ("ppo", "CartPole-v1"): {
         "env": {"num_envs": 8},
         "algo": {
@@ -197,35 +228,9 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # zoo td3.yml Pendulum-v1: gamma 0.98, buffer 200k, 10k warm-up, lr 1e-3, 400-300, normal noise
     # of std 0.1 torque = 0.05 of the half-range 2; the zoo trains 200 steps after each 200-step
     # episode, here one gradient step per env step (the same number of updates)
-    ("td3", "Pendulum-v1"): {
-        "algo": {
-            "gamma": 0.98,
-            "buffer_size": 200_000,
-            "learning_starts": 10_000,
-            "lr": 1e-3,
-            "train_freq": 1,
-            "gradient_steps": 1,
-            "noise": "gaussian",
-            "noise_std": 0.05,
-            "net": {"hidden": [400, 300], "activation": "relu", "ortho_init": False},
-        },
-        "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
-    },
+    ("td3", "Pendulum-v1"): ZOO_PENDULUM_TD3,
     # zoo ddpg.yml Pendulum-v1: as TD3's
-    ("ddpg", "Pendulum-v1"): {
-        "algo": {
-            "gamma": 0.98,
-            "buffer_size": 200_000,
-            "learning_starts": 10_000,
-            "lr": 1e-3,
-            "train_freq": 1,
-            "gradient_steps": 1,
-            "noise": "gaussian",
-            "noise_std": 0.05,
-            "net": {"hidden": [400, 300], "activation": "relu", "ortho_init": False},
-        },
-        "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
-    },
+    ("ddpg", "Pendulum-v1"): ZOO_PENDULUM_TD3,
 }
 
 
