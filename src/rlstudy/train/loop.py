@@ -169,7 +169,7 @@ class Trainer:
         agent = self.agent
         previous = self._catch_signals()
         self.running = True
-        self._clock = time.perf_counter()
+        self._clock = self._flushed = time.perf_counter()
         self._sps_mark = (agent.global_step, self._clock)
         try:
             with ProgressDisplay(until, agent.global_step, enabled=self.cfg.train.progress) as progress:
@@ -181,6 +181,9 @@ class Trainer:
                     self.maybe_evaluate()
                     self.maybe_checkpoint()
                     progress.show(agent.global_step, self.recent_mean())
+                    if time.perf_counter() - self._flushed > 5.0:  # logs readable while training runs
+                        self.logger.flush()
+                        self._flushed = time.perf_counter()
                 progress.show(agent.global_step, self.recent_mean(), force=True)
         finally:
             agent.train_seconds = self.wall_time()
