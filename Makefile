@@ -32,9 +32,10 @@ typecheck: $(STAMP)
 test: lint typecheck
 	$(BIN)/python -m pytest -q
 
-# learning checks budgeted in environment steps (minutes each)
+# learning checks budgeted in environment steps, and the long smoke matrix (Atari games x env
+# paths, MuJoCo): about 13 minutes here
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow tests/learning
+	$(BIN)/python -m pytest -q -m slow tests
 
 # side-by-side with Stable-Baselines3 (a bench-only dependency); tens of minutes on 2 cores
 bench: $(STAMP)
