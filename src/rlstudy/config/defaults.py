@@ -13,6 +13,22 @@ import gymnasium as gym
 
 FAMILIES = ("classic", "atari", "mujoco")
 
+# zoo td3.yml / ddpg.yml *mujoco-defaults: learning_starts 10k, normal noise 0.1, lr 1e-3, batch 256;
+# 256-256 nets as Fujimoto's current TD3 code (the zoo keeps SB3's 400-300). TD3 and DDPG share it.
+ZOO_MUJOCO_TD3: dict[str, Any] = {
+    "env": {"num_envs": 1},
+    "algo": {
+        "lr": 1e-3,
+        "buffer_size": 1_000_000,
+        "batch_size": 256,
+        "learning_starts": 10_000,
+        "noise": "gaussian",
+        "noise_std": 0.1,
+        "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
+    },
+    "train": {"total_steps": 1_000_000, "eval_every": 50_000},
+}
+
 FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("ppo", "classic"): {
         "env": {"num_envs": 8},
@@ -117,34 +133,8 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 1_000_000, "eval_every": 50_000},
     },
-    # zoo td3.yml / ddpg.yml *mujoco-defaults: learning_starts 10k, normal noise 0.1, lr 1e-3, batch 256;
-    # 256-256 nets as Fujimoto's current TD3 code (the zoo keeps SB3's 400-300)
-    ("td3", "mujoco"): {
-        "env": {"num_envs": 1},
-        "algo": {
-            "lr": 1e-3,
-            "buffer_size": 1_000_000,
-            "batch_size": 256,
-            "learning_starts": 10_000,
-            "noise": "gaussian",
-            "noise_std": 0.1,
-            "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
-        },
-        "train": {"total_steps": 1_000_000, "eval_every": 50_000},
-    },
-    ("ddpg", "mujoco"): {
-        "env": {"num_envs": 1},
-        "algo": {
-            "lr": 1e-3,
-            "buffer_size": 1_000_000,
-            "batch_size": 256,
-            "learning_starts": 10_000,
-            "noise": "gaussian",
-            "noise_std": 0.1,
-            "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
-        },
-        "train": {"total_steps": 1_000_000, "eval_every": 50_000},
-    },
+    ("td3", "mujoco"): ZOO_MUJOCO_TD3,
+    ("ddpg", "mujoco"): ZOO_MUJOCO_TD3,
 }
 
 ZOO_PENDULUM_TD3: dict[str, Any] = {
