@@ -39,6 +39,39 @@ if TYPE_CHECKING:
     from rlstudy.agent import Agent
 
 
+def make_replay(
+    algo: OffPolicyConfig,
+    obs_space: gym.Space,
+    act_space: gym.Space,
+    num_envs: int,
+    obs_dtype: torch.dtype,
+    device: torch.device,
+) -> tuple[ReplayBuffer | FrameReplay, NStepAccumulator | None]:
+    """The off-policy storage the config asks for: frames stored once for pixels (``algo.replay``),
+    else a plain or prioritised ring buffer; plus an n-step accumulator when ``n_step > 1``.
+    Prioritised replay and n-step returns are options of the algorithms that support them (DQN)."""
+    opts: Any = algo
+    prioritized, n_step = bool(getattr(opts, "prioritized", False)), int(getattr(opts, "n_step", 1))
+    obs_shape = tuple(obs_space.shape or ())
+    act_shape = tuple(act_space.shape or ())
+    act_dtype = torch.long if isinstance(act_space, gym.spaces.Discrete) else torch.float32
+    nstep = NStepAccumulator(n_step, algo.gamma, num_envs) if n_step > 1 else None
+    if algo.replay == "frames" or (algo.replay == "auto" and is_image_space(obs_space)):
+        if prioritized or nstep is not None:
+            raise RLStudyError(
+                "the frame replay (each Atari frame stored once) does not support prioritized replay or "
+                "n_step > 1 yet; set algo.replay=plain (stores whole stacks, ~8x the memory) or drop them"
+            )
+        n_actions = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 1
+        return FrameReplay(algo.buffer_size, obs_shape, num_envs, device, n_actions), None
+    args = (algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, device)
+    if prioritized:
+        return PrioritizedReplay(
+            *args, alpha=opts.priority_alpha, beta=opts.priority_beta, eps=opts.priority_eps
+        ), nstep
+    return ReplayBuffer(*args), nstep
+
+
 class Trainer:
     def __init__(self, agent: Agent, resume: dict[str, Any] | None = None) -> None:
         """``resume``: what a checkpoint holds beyond the agent (trainer state, RNG, arrays); the
@@ -83,35 +116,10 @@ class Trainer:
         else:
             assert isinstance(cfg.algo, OffPolicyConfig)
             self.off_cfg = cfg.algo
-            # prioritised replay and n-step returns are options of the algorithms that support them (DQN)
-            extras: Any = cfg.algo
-            replay_args = (cfg.algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, agent.device)
-            self.replay: ReplayBuffer | FrameReplay
-            frames = cfg.algo.replay == "frames" or (cfg.algo.replay == "auto" and is_image_space(space))
-            n_step = int(getattr(extras, "n_step", 1))
-            if frames and (getattr(extras, "prioritized", False) or n_step > 1):
-                raise RLStudyError(
-                    "the frame replay (each Atari frame stored once) does not support prioritized replay or "
-                    "n_step > 1 yet; set algo.replay=plain (stores whole stacks, ~8x the memory) or drop them"
-                )
-            if frames:
-                assert isinstance(act_space, gym.spaces.Discrete) or not is_image_space(space)
-                n_actions = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 1
-                self.replay = FrameReplay(
-                    cfg.algo.buffer_size, obs_shape, agent.envs.num_envs, agent.device, n_actions
-                )
-            elif getattr(extras, "prioritized", False):
-                self.replay = PrioritizedReplay(
-                    *replay_args,
-                    alpha=extras.priority_alpha,
-                    beta=extras.priority_beta,
-                    eps=extras.priority_eps,
-                )
-            else:
-                self.replay = ReplayBuffer(*replay_args)
-            self.replay_beta0 = float(getattr(extras, "priority_beta", 1.0))
-            n = int(getattr(extras, "n_step", 1))
-            self.nstep = NStepAccumulator(n, cfg.algo.gamma, agent.envs.num_envs) if n > 1 else None
+            self.replay, self.nstep = make_replay(
+                cfg.algo, space, act_space, agent.envs.num_envs, obs_dtype, agent.device
+            )
+            self.replay_beta0 = float(getattr(cfg.algo, "priority_beta", 1.0))
         # training action counts since the last update row (discrete actions): RUN_DIR/actions.csv
         n_act = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 0
         self.action_counts = torch.zeros(n_act, dtype=torch.long, device=agent.device)
