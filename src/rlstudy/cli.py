@@ -276,7 +276,7 @@ def _list(args: argparse.Namespace) -> int:
     print("algorithms:")
     for name, cls in ALGORITHMS.items():
         kinds = ", ".join(s.__name__ for s in cls.action_spaces)
-        print(f"  {name:10s} {'on-policy' if cls.on_policy else 'off-policy'}; actions: {kinds}")
+        print(f"  {name:13s} {'on-policy' if cls.on_policy else 'off-policy'}; actions: {kinds}")
     print("intrinsic methods:")
     for name in INTRINSIC:
         print(f"  {name}")
