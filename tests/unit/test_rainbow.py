@@ -106,3 +106,32 @@ def test_noisy_linear_formula_and_resampling() -> None:
     assert not torch.equal(before, layer.eps_w)
     # factorised: eps_w is an outer product (rank 1)
     assert torch.linalg.matrix_rank(layer.eps_w) == 1
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ddpg"])
+def test_nstep_returns_reach_the_continuous_learners(algo: str, tmp_path) -> None:
+    """n_step is an option of every off-policy learner: the replay stores 3-step targets."""
+    import rlstudy
+
+    agent = rlstudy.create(
+        algo,
+        "Pendulum-v1",
+        seed=0,
+        run_dir=tmp_path / "run",
+        quiet=True,
+        total_steps=50,
+        overrides=["algo.n_step=3", "algo.gamma=0.5", "algo.learning_starts=1000", "train.eval_every=null"],
+    )
+    agent.train()
+    rb = agent._trainer.replay
+    k = rb.size
+    assert k > 0 and torch.all(rb.horizon[:k] == 3)  # Pendulum never terminates inside 50 steps
+    # the next obs of stored transition i is the obs of stored transition i + 3 (one env, in order)
+    torch.testing.assert_close(rb.next_obs[: k - 3], rb.obs[3:k])
+    # Pendulum's reward from the obs acted on and the torque: -(theta^2 + 0.1 thetadot^2 + 0.001 u^2)
+    cos, sin, thdot = rb.obs[:k].double().unbind(-1)
+    u = torch.as_tensor(agent.algo.env_actions(rb.actions[:k]), dtype=torch.float64).reshape(-1).clamp(-2, 2)
+    r = -(torch.atan2(sin, cos) ** 2 + 0.1 * thdot**2 + 0.001 * u**2)
+    expected = r[: k - 2] + 0.5 * r[1 : k - 1] + 0.25 * r[2:k]
+    torch.testing.assert_close(rb.rewards[: k - 2].double(), expected, rtol=1e-4, atol=1e-4)
+    agent.close()

@@ -65,8 +65,6 @@ class DQNConfig(OffPolicyConfig):
     """Dueling head: Q = V + A - mean(A)."""
     loss: Literal["huber", "mse"] = "huber"
     """TD loss."""
-    n_step: int = Field(1, ge=1)
-    """Multi-step returns: bootstrap after n rewards (shorter at episode ends)."""
     prioritized: bool = False
     """Proportional prioritised replay."""
     priority_alpha: float = Field(0.6, ge=0.0)

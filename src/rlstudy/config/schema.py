@@ -108,6 +108,10 @@ class OffPolicyConfig(AlgoConfig):
     """Update every this many environment steps (counted over all envs)."""
     gradient_steps: int = Field(1, ge=1)
     """Gradient steps per update round."""
+    n_step: int = Field(1, ge=1)
+    """Multi-step returns: the stored target sums n discounted rewards before bootstrapping (fewer at
+    an episode's end; a truncation still bootstraps). For SAC the entropy bonus enters at the bootstrap
+    only, as in Tianshou's n-step SAC."""
     replay: Literal["auto", "frames", "plain"] = "auto"
     """auto: pixel observations use the frame replay (each frame stored once), others the plain one."""
 

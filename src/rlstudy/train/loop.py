@@ -49,9 +49,9 @@ def make_replay(
 ) -> tuple[ReplayBuffer | FrameReplay, NStepAccumulator | None]:
     """The off-policy storage the config asks for: frames stored once for pixels (``algo.replay``),
     else a plain or prioritised ring buffer; plus an n-step accumulator when ``n_step > 1``.
-    Prioritised replay and n-step returns are options of the algorithms that support them (DQN)."""
+    Prioritised replay is an option of the algorithms that support it (DQN); n-step returns of all."""
     opts: Any = algo
-    prioritized, n_step = bool(getattr(opts, "prioritized", False)), int(getattr(opts, "n_step", 1))
+    prioritized, n_step = bool(getattr(opts, "prioritized", False)), algo.n_step
     obs_shape = tuple(obs_space.shape or ())
     act_shape = tuple(act_space.shape or ())
     act_dtype = torch.long if isinstance(act_space, gym.spaces.Discrete) else torch.float32
