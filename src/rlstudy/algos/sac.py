@@ -28,39 +28,23 @@ from pydantic import Field, field_validator
 from torch import nn
 
 from rlstudy.algos.base import Algorithm
-from rlstudy.config.schema import NetConfig, OffPolicyConfig, Schedule, check_schedule
+from rlstudy.config.schema import ContinuousOffPolicyConfig, NetConfig, Schedule, check_schedule
 from rlstudy.data.replay import Transitions
 from rlstudy.errors import RLStudyError
 from rlstudy.nets.heads import TanhGaussianActor, TwinQ, frozen
 from rlstudy.nets.target import polyak
 
 
-class SACConfig(OffPolicyConfig):
+class SACConfig(ContinuousOffPolicyConfig):
     name: Literal["sac"] = "sac"
     lr: Schedule = 3e-4
     """Adam learning rate of the critics, and of the actor and temperature unless set apart (or lin_X)."""
-    actor_lr: Schedule | None = None
-    """Adam learning rate of the actor; null uses lr."""
     alpha_lr: Schedule | None = None
     """Adam learning rate of log alpha; null uses lr."""
-    adam_eps: float = Field(1e-8, gt=0.0)
-    """Adam epsilon (PyTorch's default, as SB3)."""
-    max_grad_norm: float | None = Field(None, gt=0.0)
-    """Clip each network's global gradient norm; null (the default, as in the paper) disables."""
     net: NetConfig = Field(
         default_factory=lambda: NetConfig(hidden=[256, 256], activation="relu", ortho_init=False)
     )
     """Actor and critic MLP shapes (each gets its own); 256-256 ReLU as the paper and SB3."""
-    buffer_size: int = Field(1_000_000, ge=1)
-    """Replay buffer capacity in transitions."""
-    batch_size: int = Field(256, ge=1)
-    """Transitions per gradient step."""
-    learning_starts: int = Field(100, ge=0)
-    """Environment steps of uniform random actions before the first update."""
-    train_freq: int = Field(1, ge=1)
-    """Update every this many environment steps (counted over all envs)."""
-    tau: float = Field(0.005, gt=0.0, le=1.0)
-    """Polyak coefficient: target <- tau * online + (1 - tau) * target after every update."""
     alpha: float | Literal["auto"] = "auto"
     """Entropy temperature: a fixed value, or "auto" to tune log alpha towards target_entropy."""
     alpha_init: float = Field(1.0, gt=0.0)
@@ -75,7 +59,7 @@ class SACConfig(OffPolicyConfig):
             raise ValueError("the temperature must be >= 0 (or auto)")
         return v
 
-    @field_validator("actor_lr", "alpha_lr", mode="before")
+    @field_validator("alpha_lr", mode="before")
     @classmethod
     def _optional_schedule(cls, v: Any) -> Schedule | None:
         return None if v is None else check_schedule(v)

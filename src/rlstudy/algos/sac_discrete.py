@@ -24,7 +24,7 @@ from torch import nn
 
 from rlstudy.algos.base import Algorithm
 from rlstudy.algos.dqn import QNetwork
-from rlstudy.config.schema import NetConfig, OffPolicyConfig, Schedule, check_schedule, complete_net
+from rlstudy.config.schema import NetConfig, OffPolicyConfig, Schedule, check_schedule
 from rlstudy.data.replay import Transitions
 from rlstudy.nets.heads import categorical_sample
 from rlstudy.nets.target import polyak
@@ -72,11 +72,6 @@ class SACDiscreteConfig(OffPolicyConfig):
     @classmethod
     def _optional_schedule(cls, v: Any) -> Schedule | None:
         return None if v is None else check_schedule(v)
-
-    @field_validator("net", mode="before")
-    @classmethod
-    def _complete_net(cls, v: Any) -> Any:
-        return complete_net(cls, v)
 
 
 def sac_discrete_critic_loss(

@@ -18,60 +18,25 @@ from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import torch
-from pydantic import Field, field_validator
+from pydantic import Field
 from torch import nn
 
 from rlstudy.algos.base import Algorithm
 from rlstudy.algos.ddpg import ExplorationNoise
-from rlstudy.config.schema import NetConfig, OffPolicyConfig, Schedule, check_schedule
+from rlstudy.config.schema import DeterministicActorConfig
 from rlstudy.data.replay import Transitions
 from rlstudy.nets.heads import DeterministicActor, TwinQ, frozen
 from rlstudy.nets.target import polyak
 
 
-class TD3Config(OffPolicyConfig):
+class TD3Config(DeterministicActorConfig):
     name: Literal["td3"] = "td3"
-    lr: Schedule = 1e-3
-    """Adam learning rate of the critics, and of the actor unless actor_lr is set (constant or lin_X)."""
-    actor_lr: Schedule | None = None
-    """Adam learning rate of the actor; null uses lr."""
-    adam_eps: float = Field(1e-8, gt=0.0)
-    """Adam epsilon (PyTorch's default, as SB3)."""
-    max_grad_norm: float | None = Field(None, gt=0.0)
-    """Clip each network's global gradient norm; null (the default, as in the paper) disables."""
-    net: NetConfig = Field(
-        default_factory=lambda: NetConfig(hidden=[400, 300], activation="relu", ortho_init=False)
-    )
-    """Actor and critic MLP shapes (each gets its own); 400-300 ReLU as the paper and SB3."""
-    buffer_size: int = Field(1_000_000, ge=1)
-    """Replay buffer capacity in transitions."""
-    batch_size: int = Field(256, ge=1)
-    """Transitions per gradient step."""
-    learning_starts: int = Field(100, ge=0)
-    """Environment steps of uniform random actions before the first update."""
-    train_freq: int = Field(1, ge=1)
-    """Update every this many environment steps (counted over all envs)."""
-    tau: float = Field(0.005, gt=0.0, le=1.0)
-    """Polyak coefficient: target <- tau * online + (1 - tau) * target at each delayed update."""
     policy_delay: int = Field(2, ge=1)
     """Update the actor and the targets once every this many critic updates."""
     target_noise: float = Field(0.2, ge=0.0)
     """Target policy smoothing noise std, as a fraction of the half-range (high - low) / 2."""
     target_noise_clip: float = Field(0.5, ge=0.0)
     """Clip the smoothing noise to +- this fraction of the half-range."""
-    noise: Literal["gaussian", "ou"] = "gaussian"
-    """Exploration noise: independent Gaussian per step, or an Ornstein-Uhlenbeck process."""
-    noise_std: float = Field(0.1, ge=0.0)
-    """Exploration noise std (OU: its sigma) as a fraction of the half-range (high - low) / 2."""
-    ou_theta: float = Field(0.15, gt=0.0)
-    """OU mean-reversion rate; the stationary std is about noise_std / sqrt(2 theta)."""
-    ou_dt: float = Field(1e-2, gt=0.0)
-    """OU time step."""
-
-    @field_validator("actor_lr", mode="before")
-    @classmethod
-    def _actor_lr_schedule(cls, v: Any) -> Schedule | None:
-        return None if v is None else check_schedule(v)
 
 
 def td3_critic_loss(q1: torch.Tensor, q2: torch.Tensor, target: torch.Tensor) -> dict[str, torch.Tensor]:

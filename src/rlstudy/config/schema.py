@@ -116,6 +116,52 @@ class OffPolicyConfig(AlgoConfig):
     """auto: pixel observations use the frame replay (each frame stored once), others the plain one."""
 
 
+class ContinuousOffPolicyConfig(OffPolicyConfig):
+    """What SAC, TD3 and DDPG share (their defaults are SB3's): a separate actor learning rate, no
+    gradient clipping, PyTorch's Adam epsilon, a 1M-transition buffer, one update per env step."""
+
+    actor_lr: Schedule | None = None
+    """Adam learning rate of the actor; null uses lr."""
+    adam_eps: float = Field(1e-8, gt=0.0)
+    """Adam epsilon (PyTorch's default, as SB3)."""
+    max_grad_norm: float | None = Field(None, gt=0.0)
+    """Clip each network's global gradient norm; null (the default, as in the papers) disables."""
+    buffer_size: int = Field(1_000_000, ge=1)
+    """Replay buffer capacity in transitions."""
+    batch_size: int = Field(256, ge=1)
+    """Transitions per gradient step."""
+    learning_starts: int = Field(100, ge=0)
+    """Environment steps of uniform random actions before the first update."""
+    train_freq: int = Field(1, ge=1)
+    """Update every this many environment steps (counted over all envs)."""
+    tau: float = Field(0.005, gt=0.0, le=1.0)
+    """Polyak coefficient: target <- tau * online + (1 - tau) * target after each target update."""
+
+    @field_validator("actor_lr", mode="before")
+    @classmethod
+    def _actor_lr_schedule(cls, v: Any) -> Schedule | None:
+        return None if v is None else check_schedule(v)
+
+
+class DeterministicActorConfig(ContinuousOffPolicyConfig):
+    """DDPG and TD3: a deterministic actor explored by additive noise; 400-300 nets, lr 1e-3 (SB3)."""
+
+    lr: Schedule = 1e-3
+    """Adam learning rate of the critics, and of the actor unless actor_lr is set (constant or lin_X)."""
+    net: NetConfig = Field(
+        default_factory=lambda: NetConfig(hidden=[400, 300], activation="relu", ortho_init=False)
+    )
+    """Actor and critic MLP shapes (each gets its own); 400-300 ReLU as Fujimoto et al. and SB3."""
+    noise: Literal["gaussian", "ou"] = "gaussian"
+    """Exploration noise: independent Gaussian per step, or an Ornstein-Uhlenbeck process."""
+    noise_std: float = Field(0.1, ge=0.0)
+    """Exploration noise std (OU: its sigma) as a fraction of the half-range (high - low) / 2."""
+    ou_theta: float = Field(0.15, gt=0.0)
+    """OU mean-reversion rate (Lillicrap et al.); the stationary std is about noise_std / sqrt(2 theta)."""
+    ou_dt: float = Field(1e-2, gt=0.0)
+    """OU time step (as SB3's OrnsteinUhlenbeckActionNoise)."""
+
+
 class AtariConfig(Strict):
     frame_skip: int = Field(4, ge=1)
     """Frames each action is repeated for; the last two are max-pooled."""
