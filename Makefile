@@ -37,12 +37,13 @@ test: lint typecheck
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow tests
 
-# side-by-side with Stable-Baselines3 (a bench-only dependency); tens of minutes on 2 cores
+# side by side with Stable-Baselines3 and Tianshou (bench-only dependencies); about 1.5 hours on 2 cores
 bench: $(STAMP)
 	$(BIN)/pip install -q -c constraints.txt -e ".[bench]"
 	$(BIN)/python benchmarks/bench_cartpole.py
 	$(BIN)/python benchmarks/bench_atari.py
 	$(BIN)/python benchmarks/bench_continuous.py
+	$(BIN)/python benchmarks/bench_halfcheetah.py --libs rlstudy sb3 tianshou
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -1,14 +1,16 @@
-"""Continuous control: rlstudy vs Stable-Baselines3 on Pendulum-v1 (SAC, TD3, DDPG).
+"""Continuous control: rlstudy vs Stable-Baselines3 and Tianshou on Pendulum-v1 (SAC, TD3, DDPG).
 
 Part 1, time to threshold: each library with its tuned recipe (rlstudy's built-in defaults; SB3 with
-rl-baselines3-zoo's Pendulum-v1 hyperparameters) trains until a deterministic evaluation (10 episodes,
+rl-baselines3-zoo's Pendulum-v1 hyperparameters; Tianshou with its own test/continuous recipes, see
+tianshou_recipes.py) trains until a deterministic evaluation (10 episodes,
 every 2,000 steps, separate env, evaluation time excluded from the clock) reaches -200, or 20,000 steps.
 Part 2, throughput at SB3's exact settings for SAC (batch 256, two 256-unit layers, one gradient step per
 env step): steps/s of both libraries against the machine's ceiling measured in the same run (a bare eager
 SAC update of the same size, timed alone, plus bare env steps, for the same work).
 Each run is a fresh subprocess with torch.set_num_threads(1).
 
-Usage: python benchmarks/bench_continuous.py [--seeds 0 1 2] [--algos sac td3 ddpg] [--sac-steps 3000]
+Usage: python benchmarks/bench_continuous.py [--seeds 0 1 2] [--algos sac td3 ddpg] [--libs rlstudy sb3 tianshou]
+       [--sac-steps 3000]
 """
 
 from __future__ import annotations
@@ -236,6 +238,13 @@ def worker(kind: str, lib: str, algo: str, n: int) -> None:
 
     torch.set_num_threads(1)
     if kind == "threshold":
+        if lib == "tianshou":
+            sys.path.insert(0, str(Path(__file__).resolve().parent))
+            from tianshou_recipes import tianshou_to_threshold
+
+            out = tianshou_to_threshold(algo, n, ENV, THRESHOLD, EVAL_EVERY, EVAL_EPISODES, BUDGET)
+            print(json.dumps(out))
+            return
         fn = rlstudy_to_threshold if lib == "rlstudy" else sb3_to_threshold
         print(json.dumps(fn(algo, n)))
     else:
@@ -253,7 +262,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--algos", nargs="+", default=["sac", "td3", "ddpg"])
-    ap.add_argument("--libs", nargs="+", default=["rlstudy", "sb3"])
+    ap.add_argument("--libs", nargs="+", default=["rlstudy", "sb3", "tianshou"])
     ap.add_argument("--sac-steps", type=int, default=3_000)
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--worker", nargs=4)
@@ -282,16 +291,25 @@ def main() -> int:
             f"| {r['algo']} | {r['lib']} | {r['seed']} | {r['step'] if r['reached'] else 'not reached'} | "
             f"{r['seconds']:.1f} | {r['final']:.1f} |"
         )
-    lines += ["", "| algo | rlstudy median s | SB3 median s | rlstudy / SB3 |", "|---|---:|---:|---:|"]
+    peers = [lib for lib in a.libs if lib != "rlstudy"]
+    lines += [
+        "",
+        "| algo | "
+        + " | ".join(f"{lib} median s" for lib in a.libs)
+        + " | "
+        + " | ".join(f"rlstudy / {lib}" for lib in peers)
+        + " |",
+        "|---|" + "---:|" * (len(a.libs) + len(peers)),
+    ]
     for algo in a.algos:
         med = {
             lib: statistics.median(r["seconds"] for r in runs if r["algo"] == algo and r["lib"] == lib)
             for lib in a.libs
         }
-        if "sb3" in med and "rlstudy" in med:
-            lines.append(
-                f"| {algo} | {med['rlstudy']:.1f} | {med['sb3']:.1f} | {med['rlstudy'] / med['sb3']:.2f} |"
-            )
+        cells = [f"{med[lib]:.1f}" for lib in a.libs]
+        if "rlstudy" in med:
+            cells += [f"{med['rlstudy'] / med[lib]:.2f}" for lib in peers]
+        lines.append(f"| {algo} | " + " | ".join(cells) + " |")
     c = thr["ceiling"]
     lines += [
         "",
