@@ -56,9 +56,7 @@ def _parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="evaluate a run's newest checkpoint on raw scores")
     e.add_argument("run_dir", help="run directory or checkpoint folder")
     e.add_argument("--episodes", type=int, default=10)
-    e.add_argument(
-        "--stochastic", action="store_true", help="sample actions instead of the greedy/mean action"
-    )
+    _action_choice(e)
     e.add_argument("--seed", type=int, default=None)
     e.add_argument("--json", action="store_true", help="print one JSON object on standard output")
     e.add_argument(
@@ -72,17 +70,13 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--episodes", type=int, default=1)
     v.add_argument("--out", help="the .mp4 file (default RUN_DIR/videos/step<N>.mp4)")
     v.add_argument("--fps", type=float, help="frames per second (default: real time)")
-    v.add_argument(
-        "--stochastic", action="store_true", help="sample actions instead of the greedy/mean action"
-    )
+    _action_choice(v)
     v.add_argument("--seed", type=int, default=None)
 
     w = sub.add_parser("watch", help="play a run's newest checkpoint in a live window")
     w.add_argument("run_dir", help="run directory or checkpoint folder")
     w.add_argument("--episodes", type=int, default=1)
-    w.add_argument(
-        "--stochastic", action="store_true", help="sample actions instead of the greedy/mean action"
-    )
+    _action_choice(w)
     w.add_argument("--seed", type=int, default=None)
 
     pl = sub.add_parser("plot", help="learning-curve, loss, reward and action PNGs from one or more runs")
@@ -151,6 +145,22 @@ def _resume(args: argparse.Namespace) -> int:
     return _run(agent, args.until)
 
 
+def _action_choice(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--stochastic", dest="deterministic", action="store_false", default=None, help="sample actions"
+    )
+    g.add_argument("--deterministic", dest="deterministic", action="store_true", help="greedy / mean actions")
+
+
+def _deterministic(args: argparse.Namespace, agent: Any) -> bool:
+    """--deterministic / --stochastic, else the run's own train.eval_deterministic (stochastic for
+    PPO on Atari, as rl-baselines3-zoo evaluates Atari; greedy elsewhere)."""
+    if args.deterministic is not None:
+        return bool(args.deterministic)
+    return bool(agent.config.train.eval_deterministic)
+
+
 def _at_least(flag: str, value: float | None, low: float) -> None:
     if value is not None and value < low:
         raise RLStudyError(f"{flag} must be at least {low:g}, got {value:g}")
@@ -170,7 +180,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     try:
         result = agent.evaluate(
             args.episodes,
-            deterministic=not args.stochastic,
+            deterministic=_deterministic(args, agent),
             seed=args.seed,
             save=True,
             progress=not args.json,
@@ -179,7 +189,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             video = agent.record_video(
                 agent.run_dir / "videos" / f"eval_step{result['global_step']}.mp4",
                 episodes=1,
-                deterministic=not args.stochastic,
+                deterministic=_deterministic(args, agent),
                 seed=result["seed"],
                 progress=not args.json,
             )
@@ -221,7 +231,7 @@ def _video(args: argparse.Namespace) -> int:
         out = agent.record_video(
             args.out,
             episodes=args.episodes,
-            deterministic=not args.stochastic,
+            deterministic=_deterministic(args, agent),
             seed=args.seed,
             fps=args.fps,
             progress=True,
@@ -246,7 +256,7 @@ def _watch(args: argparse.Namespace) -> int:
     try:
         watch(
             agent.config.env,
-            lambda obs: agent.predict(obs, deterministic=not args.stochastic),
+            lambda obs: agent.predict(obs, deterministic=_deterministic(args, agent)),
             args.episodes,
             seed,
             _log,

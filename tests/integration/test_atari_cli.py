@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -61,8 +62,15 @@ def train(tmp_path: Path, algo: str, game: str, path: str, steps: int) -> Path:
 
 
 def test_ppo_space_invaders_fast_path_smoke(tmp_path: Path) -> None:
-    """Smoke test: PPO on the C++ vector env writes updates."""
-    train(tmp_path, "ppo", "ALE/SpaceInvaders-v5", "vector_entry_point", 600)
+    """Smoke test: PPO on the C++ vector env writes updates. Its evaluation samples actions unless
+    told otherwise (the run's train.eval_deterministic, false for PPO on Atari)."""
+    run = train(tmp_path, "ppo", "ALE/SpaceInvaders-v5", "vector_entry_point", 600)
+    assert yaml.safe_load((run / "config.yaml").read_text())["train"]["eval_deterministic"] is False
+    for flag, expected in ((None, False), ("--deterministic", True), ("--stochastic", False)):
+        cmd = [sys.executable, "-m", "rlstudy", "evaluate", str(run), "--episodes", "1", "--json"]
+        p = subprocess.run([*cmd, *([flag] if flag else [])], capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stderr
+        assert json.loads(p.stdout)["deterministic"] is expected
 
 
 def test_dqn_montezuma_records_rooms(tmp_path: Path) -> None:

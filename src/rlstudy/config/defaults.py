@@ -47,7 +47,9 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "vf_coef": 0.5,
             "max_grad_norm": 0.5,
         },
-        "train": {"eval_every": 100_000, "eval_episodes": 5},
+        # the zoo evaluates Atari policies with sampled actions: early on PPO's policy is near uniform
+        # and its argmax is one action in every state (a greedy evaluation then scores that action)
+        "train": {"eval_every": 100_000, "eval_episodes": 5, "eval_deterministic": False},
     },
     # zoo mujoco (normalised obs and rewards, 1 env, 2048-step rollouts)
     ("ppo", "mujoco"): {

@@ -226,7 +226,8 @@ class TrainConfig(Strict):
     eval_envs: int = Field(5, ge=1)
     """Parallel envs used for evaluation."""
     eval_deterministic: bool = True
-    """Greedy/mean actions in evaluation."""
+    """Greedy/mean actions in evaluation (periodic, and ``rlstudy evaluate/video/watch`` without
+    --stochastic/--deterministic); false samples from the policy. PPO on Atari defaults to false."""
     stop_at_return: float | None = None
     """Stop training once a periodic evaluation reaches this mean return (time-to-threshold runs)."""
     progress: bool = True
