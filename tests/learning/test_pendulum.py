@@ -1,5 +1,5 @@
-"""Learning checks on Pendulum-v1 with the built-in defaults (the zoo's recipes), budgeted in
-environment steps (not in CI: `make test-slow`)."""
+"""Learning checks on Pendulum-v1 with the built-in defaults (rlstudy's small-net recipes for SAC,
+TD3 and DDPG; the zoo's for PPO), budgeted in environment steps (not in CI: `make test-slow`)."""
 
 from __future__ import annotations
 

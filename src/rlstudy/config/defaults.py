@@ -34,9 +34,10 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         "env": {"num_envs": 8},
         "algo": {"n_steps": 256, "batch_size": 64, "epochs": 10, "lr": 3e-4, "gae_lambda": 0.95},
     },
-    # zoo atari: 8 envs, n_steps 128, 4 epochs, batch 256, lin_2.5e-4, clip lin_0.1, ent 0.01
+    # zoo atari: 8 envs, n_steps 128, 4 epochs, batch 256, lin_2.5e-4, clip lin_0.1, ent 0.01, and
+    # SB3's AtariWrapper ends a training episode at each lost life (evaluation still plays whole games)
     ("ppo", "atari"): {
-        "env": {"num_envs": 8},
+        "env": {"num_envs": 8, "atari": {"terminal_on_life_loss": True}},
         "algo": {
             "n_steps": 128,
             "epochs": 4,
@@ -89,9 +90,10 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         "env": {"num_envs": 1},
         "algo": {"lr": 1e-4, "buffer_size": 50_000, "learning_starts": 1_000, "batch_size": 64},
     },
-    # zoo atari: buffer 100k, lr 1e-4, batch 32, learning_starts 100k, target every 1k, train every 4
+    # zoo atari: buffer 100k, lr 1e-4, batch 32, learning_starts 100k, target every 1k, train every 4,
+    # episodic life in training (AtariWrapper)
     ("dqn", "atari"): {
-        "env": {"num_envs": 1},
+        "env": {"num_envs": 1, "atari": {"terminal_on_life_loss": True}},
         "algo": {
             "lr": 1e-4,
             "buffer_size": 100_000,
@@ -139,19 +141,32 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("ddpg", "mujoco"): ZOO_MUJOCO_TD3,
 }
 
-ZOO_PENDULUM_TD3: dict[str, Any] = {
+# Pendulum-v1, rlstudy's own recipes (tuned here for wall-clock time to -200; the zoo's cost 3-4x more
+# compute for the same steps): small 64-64 nets, batch 128, 1,000 warm-up steps, one gradient step per env
+# step. TD3 and DDPG keep the zoo's gamma 0.98 and 0.1-torque noise and add 3-step returns; SAC stays
+# 1-step (3-step SAC stalled just under -200 on one seed of three). Steps to -200 (evaluated every 1,000
+# steps, seeds 0/1/2): SAC 5k/4k, TD3 5k/4k/4k, DDPG 3k/3k/6k.
+PENDULUM_SMALL: dict[str, Any] = {
     "algo": {
-        "gamma": 0.98,
-        "buffer_size": 200_000,
-        "learning_starts": 10_000,
         "lr": 1e-3,
+        "batch_size": 128,
+        "learning_starts": 1_000,
         "train_freq": 1,
         "gradient_steps": 1,
-        "noise": "gaussian",
-        "noise_std": 0.05,
-        "net": {"hidden": [400, 300], "activation": "relu", "ortho_init": False},
+        "net": {"hidden": [64, 64], "activation": "relu", "ortho_init": False},
     },
     "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
+}
+PENDULUM_TD3: dict[str, Any] = {
+    "algo": {
+        **PENDULUM_SMALL["algo"],
+        "gamma": 0.98,
+        "buffer_size": 200_000,
+        "n_step": 3,
+        "noise": "gaussian",
+        "noise_std": 0.05,
+    },
+    "train": PENDULUM_SMALL["train"],
 }
 
 ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
@@ -212,17 +227,10 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 100_000, "eval_every": 5_000, "eval_episodes": 20},
     },
-    # zoo sac.yml Pendulum-v1: lr 1e-3, 20k steps, the rest SB3's defaults
-    ("sac", "Pendulum-v1"): {
-        "algo": {"lr": 1e-3},
-        "train": {"total_steps": 20_000, "eval_every": 2_000, "eval_episodes": 10},
-    },
-    # zoo td3.yml Pendulum-v1: gamma 0.98, buffer 200k, 10k warm-up, lr 1e-3, 400-300, normal noise
-    # of std 0.1 torque = 0.05 of the half-range 2; the zoo trains 200 steps after each 200-step
-    # episode, here one gradient step per env step (the same number of updates)
-    ("td3", "Pendulum-v1"): ZOO_PENDULUM_TD3,
-    # zoo ddpg.yml Pendulum-v1: as TD3's
-    ("ddpg", "Pendulum-v1"): ZOO_PENDULUM_TD3,
+    ("sac", "Pendulum-v1"): PENDULUM_SMALL,
+    # noise std 0.1 torque = 0.05 of the half-range 2 (as the zoo)
+    ("td3", "Pendulum-v1"): PENDULUM_TD3,
+    ("ddpg", "Pendulum-v1"): PENDULUM_TD3,
 }
 
 
