@@ -43,6 +43,22 @@ if TYPE_CHECKING:
 #   fixed at 0.2; actor with conditioned_sigma=True; 10,000 uniform random steps collected before training;
 #   a plain ReplayBuffer for its single training env; obs_norm=False).
 # Not part of the recipes: the benchmark's own evaluation protocol and stopping rule.
+# what test_td3.py and test_ddpg.py share
+_DETERMINISTIC_PENDULUM: dict[str, Any] = {
+    "training_envs": 8,
+    "step_per_collect": 8,
+    "update_per_step": 0.125,
+    "batch_size": 128,
+    "hidden_sizes": [128, 128],
+    "actor_lr": 1e-4,
+    "critic_lr": 1e-3,
+    "exploration_noise": 0.1,
+    "gamma": 0.99,
+    "tau": 0.005,
+    "n_step": 3,
+    "buffer_size": 20_000,
+    "start_timesteps": 0,
+}
 RECIPES: dict[str, dict[str, Any]] = {
     "sac": {
         "source": "tianshou test/continuous/test_sac_with_il.py (2.0)",
@@ -64,40 +80,13 @@ RECIPES: dict[str, dict[str, Any]] = {
         "start_timesteps": 0,
     },
     "td3": {
+        **_DETERMINISTIC_PENDULUM,
         "source": "tianshou test/continuous/test_td3.py (1.x defaults; no 2.0 copy found)",
-        "training_envs": 8,
-        "step_per_collect": 8,
-        "update_per_step": 0.125,
-        "batch_size": 128,
-        "hidden_sizes": [128, 128],
-        "actor_lr": 1e-4,
-        "critic_lr": 1e-3,
-        "exploration_noise": 0.1,
         "policy_noise": 0.2,
         "noise_clip": 0.5,
         "update_actor_freq": 2,
-        "gamma": 0.99,
-        "tau": 0.005,
-        "n_step": 3,
-        "buffer_size": 20_000,
-        "start_timesteps": 0,
     },
-    "ddpg": {
-        "source": "tianshou test/continuous/test_ddpg.py (2.0)",
-        "training_envs": 8,
-        "step_per_collect": 8,
-        "update_per_step": 0.125,
-        "batch_size": 128,
-        "hidden_sizes": [128, 128],
-        "actor_lr": 1e-4,
-        "critic_lr": 1e-3,
-        "exploration_noise": 0.1,
-        "gamma": 0.99,
-        "tau": 0.005,
-        "n_step": 3,
-        "buffer_size": 20_000,
-        "start_timesteps": 0,
-    },
+    "ddpg": {**_DETERMINISTIC_PENDULUM, "source": "tianshou test/continuous/test_ddpg.py (2.0)"},
     "sac_mujoco": {
         "source": "tianshou examples/mujoco/mujoco_sac.py (2.0)",
         "training_envs": 1,
