@@ -359,6 +359,8 @@ def test_partial_net_override_keeps_the_algorithms_activation() -> None:
 
     cfg = build_config("sac", "Pendulum-v1", overrides=["algo.net.hidden=[32]"])
     assert cfg.algo.net.hidden == [32] and cfg.algo.net.activation == "relu" and not cfg.algo.net.ortho_init
-    assert build_config("td3", "Pendulum-v1").algo.net.hidden == [400, 300]
+    assert build_config("td3", "Pendulum-v1").algo.net.hidden == [64, 64]  # rlstudy's Pendulum recipe
+    assert build_config("td3", "Pendulum-v1").algo.n_step == 3
+    assert build_config("td3", "MountainCarContinuous-v0").algo.net.hidden == [400, 300]  # the schema's
     assert build_config("sac", "Pendulum-v1").algo.lr == 1e-3
     assert build_config("ddpg", "Ant-v5").algo.learning_starts == 10_000
