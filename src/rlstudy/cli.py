@@ -176,11 +176,12 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     _at_least("--episodes", args.episodes, 1)
     agent = rlstudy.load(args.run_dir)
+    deterministic = _deterministic(args, agent)
     video = None
     try:
         result = agent.evaluate(
             args.episodes,
-            deterministic=_deterministic(args, agent),
+            deterministic=deterministic,
             seed=args.seed,
             save=True,
             progress=not args.json,
@@ -189,7 +190,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             video = agent.record_video(
                 agent.run_dir / "videos" / f"eval_step{result['global_step']}.mp4",
                 episodes=1,
-                deterministic=_deterministic(args, agent),
+                deterministic=deterministic,
                 seed=result["seed"],
                 progress=not args.json,
             )
@@ -253,10 +254,11 @@ def _watch(args: argparse.Namespace) -> int:
     require_display()
     agent = rlstudy.load(args.run_dir)
     seed = args.seed if args.seed is not None else eval_seed(agent.config.train.seed, 0)
+    deterministic = _deterministic(args, agent)
     try:
         watch(
             agent.config.env,
-            lambda obs: agent.predict(obs, deterministic=_deterministic(args, agent)),
+            lambda obs: agent.predict(obs, deterministic=deterministic),
             args.episodes,
             seed,
             _log,
