@@ -77,11 +77,14 @@ def test_tanh_gaussian_logp_matches_torch_transformed_distribution() -> None:
     loc, scale = torch.tensor([0.0, 0.25]), torch.tensor([2.0, 0.25])
     u = mean + log_std.exp() * torch.randn(64, 2, generator=g)
     u = u.clamp(-3.0, 3.0)  # safe inputs: torch's atanh inverse stays accurate
-    dist = TransformedDistribution(
+    dist = TransformedDistribution(Normal(mean, log_std.exp()), [TanhTransform(cache_size=1)])
+    ref = dist.log_prob(torch.tanh(u)).sum(-1)
+    torch.testing.assert_close(tanh_gaussian_logp(u, mean, log_std), ref, rtol=1e-4, atol=1e-4)
+    # the env-unit density differs by sum log(scale): what the log-prob must NOT include
+    env_units = TransformedDistribution(
         Normal(mean, log_std.exp()), [TanhTransform(cache_size=1), AffineTransform(loc, scale)]
-    )
-    ref = dist.log_prob(loc + scale * torch.tanh(u)).sum(-1)
-    torch.testing.assert_close(tanh_gaussian_logp(u, mean, log_std, scale), ref, rtol=1e-4, atol=1e-4)
+    ).log_prob(loc + scale * torch.tanh(u)).sum(-1)
+    torch.testing.assert_close(ref - env_units, torch.log(scale).sum().expand(64), rtol=1e-4, atol=1e-4)
 
 
 def test_tanh_gaussian_sample_is_reparameterised_from_the_global_rng() -> None:
@@ -92,7 +95,7 @@ def test_tanh_gaussian_sample_is_reparameterised_from_the_global_rng() -> None:
     torch.manual_seed(3)
     u = mean + log_std.exp() * torch.randn(5, 2)
     torch.testing.assert_close(actions, loc + scale * torch.tanh(u))
-    torch.testing.assert_close(logp, tanh_gaussian_logp(u, mean, log_std, scale))
+    torch.testing.assert_close(logp, tanh_gaussian_logp(u, mean, log_std))
     (actions.sum() + logp.sum()).backward()
     assert mean.grad is not None and mean.grad.abs().sum() > 0  # gradients flow through the sample
 
@@ -101,7 +104,7 @@ def test_tanh_gaussian_sample_is_reparameterised_from_the_global_rng() -> None:
 def test_tanh_gaussian_logp_finite_at_saturation(u0: float) -> None:
     u = torch.full((4, 2), u0, requires_grad=True)
     mean, log_std = torch.full((4, 2), u0), torch.zeros(4, 2)
-    logp = tanh_gaussian_logp(u, mean, log_std, torch.tensor([2.0, 0.25]))
+    logp = tanh_gaussian_logp(u, mean, log_std)
     assert torch.isfinite(logp).all()
     logp.sum().backward()
     assert u.grad is not None and torch.isfinite(u.grad).all()
@@ -258,7 +261,7 @@ def test_sac_auto_alpha_moves_towards_the_target_entropy(log_std: float, directi
     b = batch()
     _, logp = algo.actor_terms(b, algo.alpha)
     entropy = -float(logp.detach().mean())
-    # log_std -10: far below the target (-dim(A) + sum log scale); log_std 0 (std 1): above it
+    # log_std -10: far below the target -dim(A); log_std 0 (std 1): above it
     assert (entropy < algo.target_entropy) == (direction > 0)
     before = float(algo.log_alpha.detach())
     out = algo.update(b)
@@ -268,7 +271,26 @@ def test_sac_auto_alpha_moves_towards_the_target_entropy(log_std: float, directi
 
 def test_sac_auto_target_entropy_is_minus_dim_in_unit_box_terms() -> None:
     algo: Any = make("sac")
-    assert algo.target_entropy == pytest.approx(-2.0 + np.log(2.0) + np.log(0.25))
+    assert algo.target_entropy == pytest.approx(-2.0)
+
+
+def test_sac_soft_target_does_not_depend_on_the_action_bounds() -> None:
+    """Guards defect 1 of the correctness review: log pi measured in env units moved every step's
+    soft bonus by alpha * sum log(scale) (Humanoid-v5: -15.6 alpha), so the same policy on an env with
+    narrower bounds saw a different soft Q-target. Same nets, same noise, bounds +-1 vs +-0.4."""
+    losses, logps = [], []
+    for bound in (1.0, 0.4):
+        torch.manual_seed(0)
+        space = gym.spaces.Box(-bound, bound, (2,), np.float32)
+        algo = SAC(SAC.config_cls(net=SMALL_NET, alpha=0.5), OBS, space, torch.device("cpu"), 10_000)
+        b = batch()
+        b.actions = bound * b.actions.clamp(-1.0, 1.0)  # the same actions in [-1, 1] units
+        torch.manual_seed(1)
+        losses.append(algo.critic_terms(b, algo.alpha)["loss_critic"])
+        torch.manual_seed(1)
+        logps.append(algo.actor.sample(b.obs)[1])
+    torch.testing.assert_close(logps[0], logps[1])
+    torch.testing.assert_close(losses[0], losses[1])
 
 
 def test_sac_fixed_alpha_has_no_temperature_optimizer() -> None:

@@ -3,7 +3,8 @@ temperature of Haarnoja et al. 2018b, https://arxiv.org/abs/1812.05905), for Box
 Discrete actions: ``sac_discrete`` (algos/sac_discrete.py).
 
 The policy is a tanh-squashed Gaussian, a = center + scale * tanh(u), u ~ N(mean(s), std(s)^2),
-with log pi(a|s) from nets/heads.py (stable tanh correction, minus sum log scale). For a batch
+with log pi(a|s) from nets/heads.py (stable tanh correction), the density of the squashed action
+tanh(u) in [-1, 1]^A whatever the env's bounds. For a batch
 (s, a, r, s', terminated), with alpha the temperature:
     critic:  a' ~ pi(.|s'),  y = r + gamma * (1 - terminated) * [min_j Q'_j(s', a') - alpha log pi(a'|s')]
              L_Q = 1/2 sum_j mean (Q_j(s, a) - y)^2                    (targets under no_grad)
@@ -11,9 +12,9 @@ with log pi(a|s) from nets/heads.py (stable tanh correction, minus sum log scale
              L_pi = mean [alpha log pi(a~|s) - min_j Q_j(s, a~)]       (critics frozen)
     alpha:   L_alpha = -mean log_alpha * (log pi(a~|s) + H_target)     (when alpha = "auto")
     targets: theta' <- tau * theta + (1 - tau) * theta' after every update.
-H_target = -dim(A) is the heuristic of Haarnoja et al. 2018b for actions in [-1, 1]^A. Our log-probs
-are of env-unit actions, which shifts every entropy by sum log(scale); the target is shifted the same
-way (H_target = -dim(A) + sum log(scale)), so the tuned alpha is the same as in SB3 and the paper.
+H_target = -dim(A) is the heuristic of Haarnoja et al. 2018b for actions in [-1, 1]^A. Measuring
+log-probs in env units instead would add alpha * sum log(scale) to every step's soft reward (on
+Humanoid-v5, bounds +-0.4 in 17 dims, -15.6 alpha per step) and make staying alive a cost.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class SACConfig(ContinuousOffPolicyConfig):
     alpha_init: float = Field(1.0, gt=0.0)
     """auto: the initial temperature (SB3's default 1.0)."""
     target_entropy: float | Literal["auto"] = "auto"
-    """auto: -dim(A) for actions in [-1, 1]^A (see the module docstring); a number is in env units."""
+    """auto: -dim(A); a number is an entropy of the squashed action in [-1, 1]^A, as SB3's."""
 
     @field_validator("alpha")
     @classmethod
@@ -116,7 +117,7 @@ class SAC(Algorithm):
         )
         self.alpha_optimizer = self.adam([self.log_alpha], cfg, lr=cfg.alpha_lr) if self.auto_alpha else None
         if cfg.target_entropy == "auto":
-            self.target_entropy = -float(self.actor.scale.numel()) + float(torch.log(self.actor.scale).sum())
+            self.target_entropy = -float(self.actor.scale.numel())
         else:
             self.target_entropy = float(cfg.target_entropy)
 

@@ -180,20 +180,22 @@ LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 _LOG_2 = float(np.log(2.0))
 
 
-def tanh_gaussian_logp(
-    u: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor, scale: torch.Tensor
-) -> torch.Tensor:
-    """log pi(a|s) of ``a = center + scale * tanh(u)``, ``u ~ N(mean, exp(log_std))``; all (B, A) -> (B,).
+def tanh_gaussian_logp(u: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """log pi(y|s) of the squashed action ``y = tanh(u)`` in [-1, 1]^A, ``u ~ N(mean, exp(log_std))``;
+    all (B, A) -> (B,).
 
     Change of variables (Haarnoja et al. 2018, https://arxiv.org/abs/1801.01290, appendix C):
-        log pi(a) = sum_i [ log N(u_i; mean_i, std_i) - log(1 - tanh(u_i)^2) - log(scale_i) ]
+        log pi(y) = sum_i [ log N(u_i; mean_i, std_i) - log(1 - tanh(u_i)^2) ]
     with the stable form log(1 - tanh(u)^2) = 2 * (log 2 - u - softplus(-2u)), finite for any u
-    (the naive form is log(0) = -inf once |u| > ~9 in float32).
+    (the naive form is log(0) = -inf once |u| > ~9 in float32). The density is that of the action in
+    [-1, 1], not of the env-unit action ``center + scale * y``: that one would shift every entropy by
+    sum log(scale), and with it the soft Q-target's per-step bonus (SB3, Tianshou and softlearning all
+    measure in [-1, 1], and the target entropy -dim(A) assumes it).
     """
     z = (u - mean) * torch.exp(-log_std)
     normal = -0.5 * z.pow(2) - log_std - 0.5 * _LOG_2PI
     log_det_tanh = 2.0 * (_LOG_2 - u - nn.functional.softplus(-2.0 * u))
-    return (normal - log_det_tanh).sum(-1) - torch.log(scale).sum(-1)
+    return (normal - log_det_tanh).sum(-1)
 
 
 def tanh_gaussian_sample(
@@ -202,7 +204,7 @@ def tanh_gaussian_sample(
     """A reparameterised sample ``a = center + scale * tanh(mean + std * eps)``, eps ~ N(0, I) from
     torch's global RNG, and its log-probability: ((B, A) actions in env units, (B,) log pi)."""
     u = mean + torch.exp(log_std) * torch.randn_like(mean)
-    return center + scale * torch.tanh(u), tanh_gaussian_logp(u, mean, log_std, scale)
+    return center + scale * torch.tanh(u), tanh_gaussian_logp(u, mean, log_std)
 
 
 class TanhGaussianActor(BoundedModule):
