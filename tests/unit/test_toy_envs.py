@@ -1,0 +1,147 @@
+"""The toy envs: Gymnasium's own checker, DeepSea's dynamics and reward by hand, the grid's moves, the
+controllability toy's two parts, and state capture."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from rlstudy.envs.toy import DEEP_SEA_SIZES, ControllabilityEnv, DeepSeaEnv, GridEnv, register_toy_envs
+
+TOY_IDS = ["rlstudy/DeepSea-v0", *[f"rlstudy/DeepSea{n}-v0" for n in DEEP_SEA_SIZES], "rlstudy/Grid-v0"]
+TOY_IDS.append("rlstudy/Controllability-v0")
+
+
+@pytest.mark.parametrize("env_id", TOY_IDS)
+def test_gymnasium_check_env(env_id: str) -> None:
+    register_toy_envs()
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_deep_sea_sizes_registered() -> None:
+    register_toy_envs()
+    assert gym.make("rlstudy/DeepSea-v0").unwrapped.size == 10  # type: ignore[attr-defined]
+    assert gym.make("rlstudy/DeepSea-v0", size=7).unwrapped.size == 7  # type: ignore[attr-defined]
+    for n in DEEP_SEA_SIZES:
+        env = gym.make(f"rlstudy/DeepSea{n}-v0")
+        assert env.observation_space.shape == (n, n)
+        assert env.unwrapped.size == n  # type: ignore[attr-defined]
+
+
+def _run(env: DeepSeaEnv, go_right: bool) -> tuple[float, int, list[tuple[int, int]]]:
+    total, steps, cells = 0.0, 0, []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        right = int(env.action_right[env.row, env.column])
+        _, r, terminated, truncated, _ = env.step(right if go_right else 1 - right)
+        total += float(r)
+        steps += 1
+        cells.append((env.row, env.column))
+    assert terminated and not truncated
+    return total, steps, cells
+
+
+@pytest.mark.parametrize("size", [1, 4, 10])
+def test_deep_sea_reward_only_at_the_far_corner(size: int) -> None:
+    env = DeepSeaEnv(size)
+    obs, _ = env.reset(seed=3)
+    assert obs[0, 0] == 1.0 and obs.sum() == 1.0
+    total, steps, cells = _run(env, go_right=True)
+    assert steps == size
+    assert cells[-1] == (size, size - 1)
+    assert total == pytest.approx(0.99)  # N right moves at 0.01 / N each, then +1
+    env.reset()
+    total, steps, _ = _run(env, go_right=False)
+    assert steps == size and total == 0.0 and env.column == 0
+
+
+def test_deep_sea_one_wrong_step_misses_the_reward() -> None:
+    size = 6
+    env = DeepSeaEnv(size)
+    env.reset(seed=0)
+    total, done = 0.0, False
+    for t in range(size):
+        right = int(env.action_right[env.row, env.column])
+        _, r, done, _, _ = env.step(right if t != 2 else 1 - right)
+        total += float(r)
+    assert done
+    assert total == pytest.approx(-0.01 * (size - 1) / size)
+
+
+def test_deep_sea_obs_is_one_hot_position_and_empty_at_the_end() -> None:
+    env = DeepSeaEnv(5)
+    obs, _ = env.reset(seed=1)
+    for _ in range(4):
+        obs, *_ = env.step(0)
+        assert obs.sum() == 1.0 and obs[env.row, env.column] == 1.0
+    obs, _, terminated, _, _ = env.step(0)
+    assert terminated and obs.sum() == 0.0
+
+
+def test_deep_sea_action_mapping_follows_the_seed() -> None:
+    a, b, c = DeepSeaEnv(20), DeepSeaEnv(20), DeepSeaEnv(20)
+    a.reset(seed=5)
+    b.reset(seed=5)
+    c.reset(seed=6)
+    assert (a.action_right == b.action_right).all()
+    assert (a.action_right != c.action_right).any()
+    assert 0.3 < a.action_right.mean() < 0.7  # both actions mean "right" somewhere
+    mapping = a.action_right.copy()
+    a.reset()  # no new seed: same mapping for the next episode
+    assert (a.action_right == mapping).all()
+
+
+def test_deep_sea_state_round_trip() -> None:
+    env = DeepSeaEnv(8)
+    env.reset(seed=2)
+    env.step(1)
+    env.step(0)
+    state = env.get_state()
+    other = DeepSeaEnv(8)
+    other.reset(seed=99)
+    other.set_state(state)
+    assert (other._obs() == env._obs()).all() and (other.action_right == env.action_right).all()
+    for a in [1, 1, 0]:
+        assert (env.step(a)[0] == other.step(a)[0]).all()
+
+
+def test_grid_moves_and_walls() -> None:
+    env = GridEnv(5, max_steps=3)
+    env.reset(seed=0)
+    env.set_state({"pos": [0, 0], "t": 0})
+    reached = set()
+    for a in range(5):
+        env.set_state({"pos": [0, 0], "t": 0})
+        obs, r, term, trunc, _ = env.step(a)
+        assert r == 0.0 and not term and not trunc
+        reached.add(int(np.argmax(obs)))
+    assert reached == {0, 1, 5}  # a corner reaches 3 cells: itself, right, down
+    reached = set()
+    for a in range(5):
+        env.set_state({"pos": [2, 2], "t": 0})
+        reached.add(int(np.argmax(env.step(a)[0])))
+    assert reached == {12, 7, 17, 11, 13}  # stay, up, down, left, right from the centre
+    env.set_state({"pos": [2, 2], "t": 0})
+    truncs = [env.step(0)[3] for _ in range(3)]
+    assert truncs == [False, False, True]
+
+
+def test_controllability_parts() -> None:
+    env = ControllabilityEnv(n_actions=3, n_noise=5)
+    env.reset(seed=0)
+    noise = []
+    for t in range(300):
+        obs, *_ = env.step(t % 3)
+        assert obs[:3].argmax() == t % 3 and obs[:3].sum() == 1.0 and obs[3:].sum() == 1.0
+        noise.append(int(obs[3:].argmax()))
+    counts = np.bincount(noise, minlength=5)
+    assert counts.min() > 30  # the noise part ignores the action and covers all its symbols
+    state = env.get_state()
+    other = ControllabilityEnv(3, 5)
+    other.reset(seed=1)
+    other.set_state(state)
+    assert (other._obs() == env._obs()).all()
