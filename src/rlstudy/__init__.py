@@ -1,6 +1,6 @@
 """rlstudy: train, compare and analyse deep reinforcement-learning agents.
 
-The public API: ``create``, ``load``, ``evaluate``, ``plot`` and ``__version__``.
+The public API: ``create``, ``load``, ``evaluate``, ``plot``, ``run_study``, ``report`` and ``__version__``.
 """
 
 from __future__ import annotations
@@ -29,4 +29,20 @@ def evaluate(
         agent.close()
 
 
-__all__ = ["Agent", "__version__", "create", "evaluate", "load", "plot"]
+def run_study(study_file: str | Path | dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+    """Train every cell of a study file that is not done yet (``rlstudy study``); keyword arguments:
+    out, backend ("local" or "ray"), workers, ray_address, scale, dry_run, retries, log."""
+    from rlstudy.study.runner import run_study as _run_study
+
+    return _run_study(study_file, **kwargs)
+
+
+def report(study_dir: str | Path, out: str | Path | None = None) -> list[Path]:
+    """Write report.md (PNGs beside it) and a self-contained report.html for a study folder
+    (default into STUDY_DIR/report/); returns the paths written."""
+    from rlstudy.study.report import write_report
+
+    return write_report(study_dir, out)
+
+
+__all__ = ["Agent", "__version__", "create", "evaluate", "load", "plot", "report", "run_study"]

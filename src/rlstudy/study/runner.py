@@ -1,0 +1,556 @@
+"""Run a study's cells: locally in a pool of processes, or as Ray tasks; resumable and fault tolerant.
+
+The study folder holds ``study.yaml`` (the study as read), ``cells.json`` (every cell: id, env,
+algo, intrinsic, seed, steps, params, overrides) and one run directory per cell at its id
+(``ENV/ALGO-IM/sSEED``), each with the run's own files plus ``status.json``:
+
+| field | meaning |
+|---|---|
+| ``state`` | running, done, interrupted or failed |
+| ``attempt`` | how many times the cell was started in this study folder |
+| ``steps`` | environment steps done at the last update of the status |
+| ``final_eval`` | path of the final evaluation's JSON (relative to the cell) and its ``mean_return`` |
+| ``wall_s`` | seconds the cell's processes ran, over all attempts |
+| ``error`` | the last error (an exception's one line, or how the worker process died) |
+| ``pid``, ``host`` | the process that ran (or runs) the cell |
+
+Each cell runs in a process of its own (runs set process-wide state: seeds, torch threads). A cell
+with a checkpoint resumes from its newest one, exactly (``rlstudy.load(dir).train(until=steps)``);
+a finished cell is skipped. A cell whose process dies or raises is started again, from its newest
+checkpoint, up to ``retries`` times, then recorded as failed while the rest of the study goes on.
+SIGINT / SIGTERM stop the study: every running cell is asked to stop (it saves a checkpoint first).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rlstudy.errors import RLStudyError
+from rlstudy.study.spec import Cell, Study, load_study
+
+STATUS = "status.json"
+STATES = ("done", "running", "interrupted", "failed", "pending")
+
+
+# --- status files ------------------------------------------------------------------------------
+def read_status(run_dir: Path) -> dict[str, Any]:
+    try:
+        return dict(json.loads((run_dir / STATUS).read_text()))
+    except (OSError, ValueError):
+        return {}
+
+
+def write_status(run_dir: Path, **fields: Any) -> dict[str, Any]:
+    """Merge ``fields`` into the cell's status.json (written to a temp file and renamed)."""
+    status = read_status(run_dir)
+    status.update(fields)
+    status["updated"] = time.time()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    tmp = run_dir / f".{STATUS}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(status, indent=2))
+    tmp.replace(run_dir / STATUS)
+    return status
+
+
+def _last_row(path: Path) -> dict[str, str] | None:
+    """The last complete row of a CSV log, reading only its tail."""
+    try:
+        with path.open("rb") as f:
+            header = f.readline().decode().strip().split(",")
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(max(0, size - 8192))
+            lines = f.read().decode(errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines[1:] if size <= 8192 else lines):
+        values = line.split(",")
+        if len(values) == len(header) and values != header:
+            return dict(zip(header, values, strict=True))
+    return None
+
+
+def steps_done(run_dir: Path) -> int:
+    """Environment steps a cell has logged (its status, else its newest log row)."""
+    status = read_status(run_dir)
+    if status.get("state") == "done":
+        return int(status.get("steps", 0))
+    best = int(status.get("steps", 0))
+    for name in ("updates.csv", "episodes.csv"):
+        row = _last_row(run_dir / name)
+        if row is not None:
+            with contextlib.suppress(KeyError, ValueError):
+                best = max(best, int(row["global_step"]))
+    return best
+
+
+def cell_state(run_dir: Path, cell: Cell) -> str:
+    status = read_status(run_dir)
+    state = status.get("state")
+    if state is None:
+        return "pending"
+    if state == "done" and int(status.get("steps", 0)) < cell.steps:
+        return "interrupted"  # the budget grew: continue it
+    return str(state)
+
+
+# --- one cell, in its own process --------------------------------------------------------------
+def run_cell(
+    cell: dict[str, Any], out: str, base: str | None, eval_spec: dict[str, Any], threads: int
+) -> int:
+    """Train one cell to its budget (resuming from its newest checkpoint), then evaluate it with the
+    study's protocol; returns an exit code (0 done, 128 + signal when stopped by one, 1 on error)."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(threads)
+    run_dir = Path(out) / cell["id"]
+    started = time.time()
+    previous = read_status(run_dir)
+    attempt = int(previous.get("attempt", 0)) + 1
+    wall = float(previous.get("wall_s", 0.0))
+    common = {"pid": os.getpid(), "host": socket.gethostname(), "attempt": attempt, "id": cell["id"]}
+    agent: Any = None
+    try:
+        import rlstudy
+        from rlstudy.io.checkpoint import complete_checkpoints
+
+        if (run_dir / "config.yaml").exists() and complete_checkpoints(run_dir / "checkpoints"):
+            agent = rlstudy.load(run_dir, quiet=True)
+        else:
+            agent = rlstudy.create(
+                cell["algo"],
+                cell["env"],
+                config=base,
+                overrides=[*cell["overrides"], f"train.torch_threads={threads}"],
+                seed=cell["seed"],
+                total_steps=cell["steps"],
+                run_dir=run_dir,
+                quiet=True,
+                overwrite=True,
+            )
+        write_status(run_dir, state="running", steps=agent.global_step, error=None, wall_s=wall, **common)
+        if agent.global_step < cell["steps"]:
+            agent.train(until=cell["steps"])
+        stopped = agent.stop_signal
+        steps = agent.global_step
+        agent.close()
+        agent = None
+        if stopped is not None:
+            write_status(
+                run_dir, state="interrupted", steps=steps, wall_s=wall + time.time() - started, **common
+            )
+            return 128 + int(stopped)
+        # The final evaluation runs on the checkpoint as saved, so a resumed cell evaluates exactly
+        # as an uninterrupted one.
+        agent = rlstudy.load(run_dir, quiet=True)
+        result = agent.evaluate(eval_spec["episodes"], deterministic=eval_spec["deterministic"], save=True)
+        agent.close()
+        agent = None
+        write_status(
+            run_dir,
+            state="done",
+            steps=steps,
+            final_eval={
+                "path": f"eval/eval_step{result['global_step']}.json",
+                "mean_return": result["mean_return"],
+            },
+            wall_s=wall + time.time() - started,
+            **common,
+        )
+        return 0
+    except KeyboardInterrupt:
+        write_status(run_dir, state="interrupted", wall_s=wall + time.time() - started, **common)
+        return 130
+    except Exception as e:  # recorded and retried by the study, which goes on with the other cells
+        line = f"{type(e).__name__}: {e}".splitlines()[0]
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "error.txt").write_text(traceback.format_exc())
+        write_status(run_dir, state="failed", error=line, wall_s=wall + time.time() - started, **common)
+        return 1
+    finally:
+        if agent is not None:
+            agent.close()
+
+
+def _process_main(args: tuple[Any, ...]) -> None:
+    """Entry point of a local worker process: its own process group, so a terminal's Ctrl-C reaches
+    only the study, which then asks each cell to stop once."""
+    os.setpgrp()
+    sys.exit(run_cell(*args))
+
+
+# --- the study ---------------------------------------------------------------------------------
+def write_study_files(study: Study, out: Path, scale: float) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    spec = study.spec.model_dump(mode="json")
+    spec["scale"] = scale
+    if study.base is not None:
+        spec["config"] = study.base
+    (out / "study.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+    cells = {"name": study.spec.name, "base": study.base, "cells": [c.as_dict() for c in study.cells]}
+    tmp = out / ".cells.json.tmp"
+    tmp.write_text(json.dumps(cells, indent=2))
+    tmp.replace(out / "cells.json")
+
+
+def read_cells(out: Path) -> dict[str, Any]:
+    path = Path(out) / "cells.json"
+    if not path.is_file():
+        raise RLStudyError(
+            f"{out} is not a study folder (no cells.json); run `rlstudy study FILE --out {out}`"
+        )
+    return dict(json.loads(path.read_text()))
+
+
+def default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+class Progress:
+    """The live view: cells done / running / failed / pending and steps per second overall, as one
+    line on standard error on every change of state and every ``every`` seconds."""
+
+    def __init__(self, out: Path, cells: list[Cell], log: Callable[[str], None], every: float = 10.0) -> None:
+        self.out, self.cells, self.log, self.every = out, cells, log, every
+        self.start = time.time()
+        self.base_steps = sum(steps_done(out / c.id) for c in cells)
+        self.last = 0.0
+        self.last_counts: dict[str, int] = {}
+
+    def show(self, running: set[str], failed: set[str], done: set[str], force: bool = False) -> None:
+        now = time.time()
+        counts = {
+            "done": len(done),
+            "running": len(running),
+            "failed": len(failed),
+            "pending": len(self.cells) - len(done) - len(running) - len(failed),
+        }
+        if not force and counts == self.last_counts and now - self.last < self.every:
+            return
+        self.last, self.last_counts = now, counts
+        steps = sum(steps_done(self.out / c.id) for c in self.cells) - self.base_steps
+        sps = steps / max(now - self.start, 1e-9)
+        parts = " / ".join(f"{v} {k}" for k, v in counts.items())
+        self.log(f"study: {parts} of {len(self.cells)} cells; {sps:,.0f} steps/s overall")
+
+
+def run_study(
+    study_file: str | Path | dict[str, Any],
+    out: str | Path | None = None,
+    backend: str = "local",
+    workers: int | None = None,
+    ray_address: str | None = None,
+    scale: float | None = None,
+    dry_run: bool = False,
+    retries: int = 2,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Train every cell of a study that is not done yet; returns ``{"out", "states": {id: state},
+    "interrupted"}``. Running it again skips finished cells and resumes unfinished ones.
+
+    ``workers``: cells in flight at once (default: the CPU count locally; for Ray, the cluster's
+    CPUs over each cell's). ``dry_run`` prints one line per cell and its budget and writes nothing."""
+    say = log or (lambda line: print(line, file=sys.stderr))
+    if backend not in ("local", "ray"):
+        raise RLStudyError(f"unknown backend {backend!r}; use local or ray")
+    if retries < 0:
+        raise RLStudyError(f"--retries must be at least 0, got {retries}")
+    if workers is not None and workers < 1:
+        raise RLStudyError(f"--workers must be at least 1, got {workers}")
+    study = load_study(study_file, scale=scale)
+    factor = study.spec.scale if scale is None else scale
+    folder = Path(out) if out is not None else Path("studies") / study.spec.name
+    if dry_run:
+        width = max(len(c.id) for c in study.cells)
+        for c in study.cells:
+            print(
+                f"{c.id:{width}s}  {c.steps:>12,d} steps  ({c.algo} on {c.env}, intrinsic {c.intrinsic}, seed {c.seed})"
+            )
+        total = sum(c.steps for c in study.cells)
+        print(
+            f"{len(study.cells)} cells, {total:,d} environment steps in all (scale {factor:g}); nothing written"
+        )
+        return {"out": str(folder), "states": {c.id: "pending" for c in study.cells}, "interrupted": False}
+    write_study_files(study, folder, factor)
+    todo = [c for c in study.cells if cell_state(folder / c.id, c) != "done"]
+    skipped = len(study.cells) - len(todo)
+    if skipped:
+        say(f"study: {skipped} of {len(study.cells)} cells already done; skipping them")
+    eval_spec = study.spec.eval.model_dump()
+    if backend == "local":
+        n = min(workers or default_workers(), max(1, len(todo)))
+        threads = max(1, default_workers() // n)
+        launcher: Any = _LocalPool(n)
+    else:
+        launcher = _RayPool(ray_address, workers, study.spec.device)
+        threads = launcher.threads
+    interrupted = _drive(study, folder, todo, launcher, eval_spec, threads, retries, say)
+    states = {c.id: cell_state(folder / c.id, c) for c in study.cells}
+    failed = [i for i, s in states.items() if s == "failed"]
+    say(
+        f"study {study.spec.name}: {sum(s == 'done' for s in states.values())} of {len(states)} cells done"
+        + (f", {len(failed)} failed ({', '.join(failed)})" if failed else "")
+        + (" (interrupted: run the same command again to continue)" if interrupted else "")
+    )
+    return {"out": str(folder), "states": states, "interrupted": interrupted}
+
+
+def _drive(
+    study: Study,
+    out: Path,
+    todo: list[Cell],
+    launcher: Any,
+    eval_spec: dict[str, Any],
+    threads: int,
+    retries: int,
+    say: Callable[[str], None],
+) -> bool:
+    """Keep ``launcher.capacity`` cells in flight; retry a dead or failed cell up to ``retries``
+    times; on SIGINT / SIGTERM ask every running cell to stop and wait for them."""
+    pending = list(todo)
+    running: dict[str, Any] = {}
+    tries: dict[str, int] = {}
+    done = {c.id for c in study.cells if c not in todo}
+    failed: set[str] = set()
+    view = Progress(out, study.cells, say)
+    stop: dict[str, int | None] = {"signal": None}
+
+    def on_signal(signum: int, frame: Any) -> None:
+        if stop["signal"] is None:
+            stop["signal"] = signum
+            say(f"study: {signal.Signals(signum).name}: stopping; each running cell saves a checkpoint")
+            for cell_id, handle in running.items():
+                launcher.stop(handle, out / cell_id)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        launcher.start_up()
+        while running or (pending and stop["signal"] is None):
+            while pending and len(running) < launcher.capacity and stop["signal"] is None:
+                cell = pending.pop(0)
+                tries[cell.id] = tries.get(cell.id, 0) + 1
+                args = (cell.as_dict(), str(out), study.base, eval_spec, threads)
+                running[cell.id] = launcher.submit(args, cell.as_dict())
+                view.show(set(running), failed, done, force=True)
+            for cell_id, code in launcher.finished(running):
+                del running[cell_id]
+                cell = study.find(cell_id)
+                run_dir = out / cell_id
+                if code == 0:
+                    done.add(cell_id)
+                    continue
+                if stop["signal"] is not None and code != 1:
+                    continue  # stopped on request; resumes next time
+                status = read_status(run_dir)
+                error = status.get("error") if code == 1 else _death(code)
+                if code != 1:
+                    write_status(run_dir, state="failed", error=error)
+                if tries[cell_id] <= retries and stop["signal"] is None:
+                    say(f"study: {cell_id} failed ({error}); retry {tries[cell_id]} of {retries}")
+                    pending.insert(0, cell)
+                else:
+                    say(f"study: {cell_id} failed: {error}")
+                    failed.add(cell_id)
+            view.show(set(running), failed, done)
+            time.sleep(0.2)
+        view.show(set(), failed, done, force=True)
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        launcher.shut_down()
+    return stop["signal"] is not None
+
+
+def _death(code: int | None) -> str:
+    if code is None:
+        return "the worker was lost"
+    if code < 0:
+        try:
+            return f"worker process died ({signal.Signals(-code).name})"
+        except ValueError:
+            return f"worker process died (signal {-code})"
+    if code > 128:
+        try:
+            return f"worker process stopped ({signal.Signals(code - 128).name})"
+        except ValueError:
+            pass
+    return f"worker process exited with code {code}"
+
+
+class _LocalPool:
+    """N spawned processes, one cell each."""
+
+    def __init__(self, capacity: int) -> None:
+        import multiprocessing
+
+        self.capacity = capacity
+        self.ctx = multiprocessing.get_context("spawn")
+
+    def start_up(self) -> None:
+        pass
+
+    def submit(self, args: tuple[Any, ...], cell: dict[str, Any]) -> Any:
+        p = self.ctx.Process(target=_process_main, args=(args,), name=f"rlstudy-{cell['id']}")
+        p.start()
+        return p
+
+    def finished(self, running: dict[str, Any]) -> list[tuple[str, int | None]]:
+        out = []
+        for cell_id, p in list(running.items()):
+            if not p.is_alive():
+                p.join()
+                out.append((cell_id, p.exitcode))
+        return out
+
+    def stop(self, handle: Any, run_dir: Path) -> None:
+        if handle.is_alive() and handle.pid is not None:
+            os.kill(handle.pid, signal.SIGINT)
+
+    def shut_down(self) -> None:
+        pass
+
+
+def _ray_cell(args: tuple[Any, ...]) -> int:
+    return run_cell(*args)
+
+
+class _RayPool:
+    """Each cell a Ray task declaring its CPUs (and a GPU when the study's device asks for CUDA);
+    ``max_calls=1`` gives every cell a fresh worker process. Retries are the study's, from the
+    cell's checkpoint, so a worker that dies counts once whichever way it died."""
+
+    def __init__(self, address: str | None, workers: int | None, device: str) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise RLStudyError(
+                "the ray backend needs Ray: pip install -c constraints.txt -e '.[ray]'"
+            ) from None
+        self.ray = ray
+        self.address = address
+        self.workers = workers
+        self.gpu = 1 if device == "cuda" else 0
+        self.threads = 1
+        self.capacity = 1
+        self._started_here = False
+        self._init()
+
+    def _init(self) -> None:
+        ray = self.ray
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            if self.address is not None:
+                ray.init(address=self.address, **kwargs)
+            else:
+                ray.init(**kwargs)
+            self._started_here = True
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.capacity = self.workers or cpus
+        self.threads = max(1, cpus // self.capacity)
+        self.remote = ray.remote(_ray_cell).options(
+            num_cpus=self.threads, num_gpus=self.gpu, max_calls=1, max_retries=0
+        )
+
+    def start_up(self) -> None:
+        pass
+
+    def submit(self, args: tuple[Any, ...], cell: dict[str, Any]) -> Any:
+        return self.remote.remote(args)
+
+    def finished(self, running: dict[str, Any]) -> list[tuple[str, int | None]]:
+        refs = list(running.values())
+        if not refs:
+            return []
+        ready, _ = self.ray.wait(refs, num_returns=len(refs), timeout=0.1)
+        by_ref = {r: k for k, r in running.items()}
+        out = []
+        for ref in ready:
+            cell_id = by_ref[ref]
+            try:
+                code: int | None = int(self.ray.get(ref))
+            except self.ray.exceptions.RayError:
+                code = None  # the worker died or was lost
+            out.append((cell_id, code))
+        return out
+
+    def stop(self, handle: Any, run_dir: Path) -> None:
+        status = read_status(run_dir)
+        if status.get("host") == socket.gethostname() and status.get("pid"):
+            try:
+                os.kill(int(status["pid"]), signal.SIGINT)
+                return
+            except OSError:
+                pass
+        self.ray.cancel(handle)
+
+    def shut_down(self) -> None:
+        if self._started_here:
+            self.ray.shutdown()
+
+
+def _alive(status: dict[str, Any]) -> bool:
+    if status.get("host") != socket.gethostname() or not status.get("pid"):
+        return True  # another node's process: trust its status
+    try:
+        os.kill(int(status["pid"]), 0)
+    except OSError:
+        return False
+    return True
+
+
+def study_rows(out: str | Path) -> list[dict[str, Any]]:
+    """One row per cell: id, state, steps, budget, last_eval (mean return of the final evaluation,
+    else of the newest periodic one), error."""
+    folder = Path(out)
+    rows = []
+    for c in read_cells(folder)["cells"]:
+        run_dir = folder / c["id"]
+        status = read_status(run_dir)
+        state = status.get("state", "pending")
+        if state == "done" and int(status.get("steps", 0)) < int(c["steps"]):
+            state = "interrupted"
+        if state == "running" and not _alive(status):
+            state = "stopped"  # its process is gone: the next `rlstudy study` resumes it
+        last: float | None = None
+        if status.get("final_eval"):
+            last = float(status["final_eval"]["mean_return"])
+        else:
+            row = _last_row(run_dir / "evals.csv")
+            if row is not None:
+                last = float(row["mean_return"])
+        rows.append(
+            {
+                "id": c["id"],
+                "state": state,
+                "steps": steps_done(run_dir),
+                "budget": int(c["steps"]),
+                "last_eval": last,
+                "error": status.get("error") if state in ("failed", "stopped", "interrupted") else None,
+            }
+        )
+    return rows
+
+
+def status_table(out: str | Path) -> str:
+    """``rlstudy study-status``: cell, state, steps done, last evaluation, error; then the counts."""
+    rows = study_rows(out)
+    width = max([len("cell")] + [len(r["id"]) for r in rows])
+    lines = [f"{'cell':{width}s}  {'state':11s}  {'steps':>21s}  {'last eval':>10s}  error"]
+    for r in rows:
+        last = "-" if r["last_eval"] is None else f"{r['last_eval']:.2f}"
+        steps = f"{r['steps']:,d}/{r['budget']:,d}"
+        lines.append(f"{r['id']:{width}s}  {r['state']:11s}  {steps:>21s}  {last:>10s}  {r['error'] or ''}")
+    counts = {s: sum(r["state"] == s for r in rows) for s in (*STATES, "stopped")}
+    lines.append(", ".join(f"{v} {k}" for k, v in counts.items() if v) + f" of {len(rows)} cells")
+    return "\n".join(lines)

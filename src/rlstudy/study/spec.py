@@ -1,0 +1,398 @@
+"""Study files: a grid of runs (algorithm x env x intrinsic method x seed x any config key) stated once.
+
+A study file is YAML validated as strictly as a run config (unknown keys fail with the nearest valid
+name). ``expand`` turns it into cells, each with a stable id that is also its folder under the study
+directory, ``ENV/ALGO-IM/sSEED`` (plus ``-key=value`` parts for extra axes), and the overrides that
+build its run config. ``load_study`` resolves every cell's config and checks each algorithm against
+its env's action space when the file is read, so an impossible grid fails before anything trains.
+
+```yaml
+name: smoke
+config: thesis                    # a preset or a YAML file (relative to the study file), optional
+set: ["log.tensorboard=false"]    # overrides for every cell
+grid:
+  algo: [ppo, dqn]
+  env: [CartPole-v1]
+  intrinsic: [none]               # intrinsic.name of each cell
+  seeds: 3                        # or a list [0, 1, 2]
+  params: {algo.lr: [1e-3, 3e-4]} # any config key as an extra axis
+budget: {steps: 100000, family: {atari: 1000000}, env: {CartPole-v1: 50000}}
+eval: {every: 10000, episodes: 10, deterministic: true}
+exclude: [{algo: dqn, env: Pendulum-v1}]
+```
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from rlstudy.errors import ConfigError, did_you_mean
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Grid(_Strict):
+    algo: list[str] = Field(min_length=1)
+    """Algorithms (``rlstudy list``)."""
+    env: list[str] = Field(min_length=1)
+    """Gymnasium env ids."""
+    intrinsic: list[str] = Field(default_factory=lambda: ["none"], min_length=1)
+    """Intrinsic-motivation method names; each cell sets ``intrinsic.name`` to one of them."""
+    seeds: int | list[int] = 1
+    """A count (seeds 0..n-1) or the list of seeds."""
+    params: dict[str, list[Any]] = Field(default_factory=dict)
+    """Extra axes: a dotted config key and its values, e.g. ``{algo.lr: [1e-3, 3e-4]}``."""
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: int | list[int]) -> int | list[int]:
+        if isinstance(v, int) and v < 1:
+            raise ValueError("seeds must be a positive count or a list of seeds")
+        if isinstance(v, list) and (not v or min(v) < 0 or len(set(v)) != len(v)):
+            raise ValueError("seeds must be distinct non-negative integers")
+        return v
+
+    def seed_list(self) -> list[int]:
+        return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+class Budget(_Strict):
+    steps: int = Field(100_000, ge=1)
+    """Environment steps per cell (over all of its envs) unless a family or env entry says otherwise."""
+    family: dict[str, int] = Field(default_factory=dict)
+    """Steps per env family: classic, atari, mujoco."""
+    env: dict[str, int] = Field(default_factory=dict)
+    """Steps per env id (wins over the family)."""
+
+    @field_validator("family", "env")
+    @classmethod
+    def _positive(cls, v: dict[str, int]) -> dict[str, int]:
+        for key, steps in v.items():
+            if steps < 1:
+                raise ValueError(f"the budget for {key} must be a positive number of steps, got {steps}")
+        return v
+
+    @field_validator("family")
+    @classmethod
+    def _families(cls, v: dict[str, int]) -> dict[str, int]:
+        for key in v:
+            if key not in FAMILIES:
+                raise ValueError(f"unknown env family {key!r}{did_you_mean(key, FAMILIES)}")
+        return v
+
+
+FAMILIES = ("classic", "atari", "mujoco")
+
+
+class EvalProtocol(_Strict):
+    every: int | None = Field(10_000, ge=1)
+    """Periodic evaluation every this many env steps (scaled with the budget); null: none."""
+    episodes: int = Field(10, ge=1)
+    """Episodes per periodic evaluation and for the final evaluation of each cell."""
+    deterministic: bool = True
+    """Greedy/mean actions (true) or sampled ones, for every cell whatever its own default."""
+    envs: int = Field(5, ge=1)
+    """Parallel evaluation envs."""
+
+
+class Reference(_Strict):
+    env: str
+    """Env id the score belongs to."""
+    score: float
+    """Published score (mean evaluation return)."""
+    frames: int = Field(ge=1)
+    """Training budget behind the score, in environment frames as the source counts them."""
+    source: str
+    """Where the score is published (paper, table)."""
+    algo: str | None = None
+    """Algorithm the score is for, if any."""
+
+
+class StudySpec(_Strict):
+    name: str = Field(min_length=1)
+    """Study name (the default output folder is ``studies/<name>``)."""
+    description: str = ""
+    """Free text shown at the top of the report."""
+    config: str | None = None
+    """Base config for every cell: a preset name (``thesis``, ``walkers``) or a YAML file."""
+    set: list[str] = Field(default_factory=list)
+    """``key=value`` overrides applied to every cell."""
+    grid: Grid
+    """The axes."""
+    budget: Budget = Field(default_factory=lambda: Budget())
+    """Environment steps per cell."""
+    eval: EvalProtocol = Field(default_factory=lambda: EvalProtocol())
+    """One evaluation protocol pinned for every cell."""
+    checkpoints: int = Field(10, ge=1)
+    """Checkpoints per cell over its budget (resume restarts from the newest)."""
+    scale: float = Field(1.0, gt=0.0)
+    """Multiplies every budget and the evaluation interval (a quick look at 0.01)."""
+    device: str = "cpu"
+    """Device of every cell: cpu, cuda or auto (cells comparable: cpu by default)."""
+    exclude: list[dict[str, Any]] = Field(default_factory=list)
+    """Cells to skip: each entry matches on any of algo, env, intrinsic, seed and the params keys."""
+    references: list[Reference] = Field(default_factory=list)
+    """Published scores drawn beside the study's own, labelled by budget."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One run of the grid."""
+
+    env: str
+    algo: str
+    intrinsic: str
+    seed: int
+    steps: int
+    params: tuple[tuple[str, Any], ...] = ()
+    overrides: tuple[str, ...] = field(default=(), compare=False)
+
+    @property
+    def id(self) -> str:
+        """Stable and readable; also the cell's folder under the study directory."""
+        extra = "".join(f"-{_slug(k.split('.')[-1])}={_slug(str(v))}" for k, v in self.params)
+        return f"{_slug(self.env)}/{self.algo}-{self.intrinsic}{extra}/s{self.seed}"
+
+    @property
+    def group(self) -> str:
+        """The cell's id without its seed: seeds of one group are replicates."""
+        return self.id.rsplit("/", 1)[0]
+
+    @property
+    def variant(self) -> str:
+        """``ALGO-IM`` (plus params): the name of a grid point within an env."""
+        return self.group.split("/", 1)[1]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "env": self.env,
+            "algo": self.algo,
+            "intrinsic": self.intrinsic,
+            "seed": self.seed,
+            "steps": self.steps,
+            "params": dict(self.params),
+            "overrides": list(self.overrides),
+        }
+
+
+def _slug(s: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=+-]+", "-", s).strip("-")
+
+
+@dataclass
+class Study:
+    spec: StudySpec
+    cells: list[Cell]
+    base: str | None
+    """The base config as ``rlstudy.create`` takes it: a preset name or an absolute file path."""
+    source: Path | None = None
+
+    def find(self, cell_id: str) -> Cell:
+        for c in self.cells:
+            if c.id == cell_id:
+                return c
+        raise ConfigError(f"no cell {cell_id!r} in study {self.spec.name}{did_you_mean(cell_id, self.ids())}")
+
+    def ids(self) -> list[str]:
+        return [c.id for c in self.cells]
+
+
+def _check_keys(data: Any, model: type[BaseModel], path: str) -> None:
+    if not isinstance(data, dict):
+        return
+    for key, value in data.items():
+        if key not in model.model_fields:
+            where = f"{path}.{key}" if path else str(key)
+            raise ConfigError(
+                f"unknown study key {where}{did_you_mean(str(key), model.model_fields)}; "
+                f"valid keys here: {', '.join(model.model_fields)}"
+            )
+        ann = model.model_fields[key].annotation
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            _check_keys(value, ann, f"{path}.{key}" if path else key)
+
+
+def parse_spec(data: Any, where: str = "study") -> StudySpec:
+    """Validate a study mapping; every failure is one ConfigError line naming the key."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: a study file must be a mapping (name, grid, budget, ...)")
+    _check_keys(data, StudySpec, "")
+    try:
+        return StudySpec.model_validate(data)
+    except ValidationError as e:
+        err = e.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"])
+        msg = err["msg"].removeprefix("Value error, ")
+        got = err.get("input")
+        shown = "" if isinstance(got, dict) or err["type"] == "missing" else f" (got {got!r})"
+        raise ConfigError(f"{where}: invalid study value {loc}: {msg}{shown}") from None
+
+
+def budget_for(spec: StudySpec, env_id: str, scale: float) -> int:
+    from rlstudy.config.defaults import env_family
+
+    b = spec.budget
+    steps = b.env.get(env_id, b.family.get(env_family(env_id), b.steps))
+    return max(1, round(steps * scale))
+
+
+def _matches(cell: Cell, rule: dict[str, Any]) -> bool:
+    values = {"algo": cell.algo, "env": cell.env, "intrinsic": cell.intrinsic, "seed": cell.seed}
+    values.update(dict(cell.params))
+    return all(k in values and values[k] == v for k, v in rule.items())
+
+
+def _check_exclude(spec: StudySpec) -> None:
+    valid = ["algo", "env", "intrinsic", "seed", *spec.grid.params]
+    for rule in spec.exclude:
+        for key in rule:
+            if key not in valid:
+                raise ConfigError(
+                    f"unknown exclude key {key!r}{did_you_mean(str(key), valid)}; valid: {', '.join(valid)}"
+                )
+
+
+def pinned_overrides(spec: StudySpec, steps: int, scale: float) -> list[str]:
+    """The evaluation protocol and checkpointing every cell gets, whatever its own defaults."""
+    ev = spec.eval
+    every = "null" if ev.every is None else str(max(1, round(ev.every * scale)))
+    return [
+        f"train.eval_every={every}",
+        f"train.eval_episodes={ev.episodes}",
+        f"train.eval_deterministic={str(ev.deterministic).lower()}",
+        f"train.eval_envs={min(ev.envs, ev.episodes)}",
+        f"checkpoint.every_steps={max(1, steps // spec.checkpoints)}",
+        f"checkpoint.keep={max(3, spec.checkpoints)}",
+        "train.progress=false",
+        "train.stop_at_return=null",
+    ]
+
+
+def expand(spec: StudySpec, scale: float | None = None) -> list[Cell]:
+    """Every cell of the grid in a fixed order (env, algo, intrinsic, params, seed), less ``exclude``."""
+    import itertools
+
+    _check_exclude(spec)
+    factor = spec.scale if scale is None else scale
+    keys = list(spec.grid.params)
+    combos = list(itertools.product(*(spec.grid.params[k] for k in keys))) if keys else [()]
+    cells = []
+    for env in spec.grid.env:
+        steps = budget_for(spec, env, factor)
+        for algo in spec.grid.algo:
+            for im in spec.grid.intrinsic:
+                for combo in combos:
+                    params = tuple(zip(keys, combo, strict=True))
+                    for seed in spec.grid.seed_list():
+                        over = [
+                            *spec.set,
+                            *(f"{k}={yaml.safe_dump(v, default_flow_style=True).strip()}" for k, v in params),
+                            f"intrinsic.name={im}",
+                            f"train.device={spec.device}",
+                            *pinned_overrides(spec, steps, factor),
+                        ]
+                        cell = Cell(env, algo, im, seed, steps, params, tuple(over))
+                        if not any(_matches(cell, rule) for rule in spec.exclude):
+                            cells.append(cell)
+    ids = [c.id for c in cells]
+    dup = next((i for i in ids if ids.count(i) > 1), None)
+    if dup is not None:
+        raise ConfigError(f"two cells share the folder {dup}; give the params axes distinct values")
+    if not cells:
+        raise ConfigError(f"study {spec.name}: exclude leaves no cell to run")
+    return cells
+
+
+def _action_kind(env_id: str, cache: dict[str, Any]) -> Any:
+    """The action space of one env id (made once, closed at once)."""
+    if env_id not in cache:
+        import gymnasium as gym
+
+        from rlstudy.envs.factory import check_env_id
+
+        check_env_id(env_id)
+        env = gym.make(env_id)
+        cache[env_id] = env.action_space
+        env.close()
+    return cache[env_id]
+
+
+def check_cells(study: Study) -> None:
+    """Resolve each cell's config (unknown keys, bad values, unknown env ids) and refuse algorithms
+    whose action spaces do not include their env's, naming every such cell."""
+    from rlstudy.algos import ALGORITHMS
+    from rlstudy.config.load import build_config
+
+    spaces: dict[str, Any] = {}
+    bad = []
+    for c in study.cells:
+        if c.algo not in ALGORITHMS:
+            raise ConfigError(
+                f"unknown algorithm {c.algo!r} in grid.algo{did_you_mean(c.algo, ALGORITHMS)}; "
+                f"available: {', '.join(ALGORITHMS)}"
+            )
+        space = _action_kind(c.env, spaces)
+        allowed = ALGORITHMS[c.algo].action_spaces
+        if not isinstance(space, allowed):
+            bad.append((c, type(space).__name__, " or ".join(s.__name__ for s in allowed)))
+    if bad:
+        shown = "; ".join(
+            f"{c.id} ({c.algo} takes {want} actions, {c.env} has {have})" for c, have, want in bad
+        )
+        raise ConfigError(
+            f"study {study.spec.name}: {len(bad)} incompatible cell(s): {shown}; "
+            "drop them from the grid or add them to exclude"
+        )
+    seen = set()
+    for c in study.cells:
+        key = (c.env, c.algo, c.intrinsic, repr(c.params))
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            build_config(c.algo, c.env, study.base, list(c.overrides), total_steps=c.steps, seed=c.seed)
+        except ConfigError as e:
+            raise ConfigError(f"cell {c.id}: {e}") from None
+
+
+def load_study(source: str | Path | dict[str, Any], scale: float | None = None, check: bool = True) -> Study:
+    """Read, validate and expand a study file (or mapping). ``check`` resolves every cell's config
+    and its action space (imports the algorithms and makes each env once)."""
+    from rlstudy.config.load import presets, read_yaml
+
+    if isinstance(source, dict):
+        data, where, folder = source, "study", Path.cwd()
+        path = None
+    else:
+        path = Path(source)
+        if not path.is_file():
+            raise ConfigError(f"study file not found: {path}")
+        data, where, folder = read_yaml(path), str(path), path.resolve().parent
+    spec = parse_spec(data, where)
+    if scale is not None and scale <= 0:
+        raise ConfigError(f"--scale must be positive, got {scale:g}")
+    base: str | None = None
+    if spec.config is not None:
+        candidate = folder / spec.config
+        if candidate.is_file():
+            base = str(candidate)
+        elif spec.config in presets():
+            base = spec.config
+        else:
+            raise ConfigError(
+                f"{where}: config {spec.config!r} is neither a file nor a preset"
+                f"{did_you_mean(spec.config, presets())} (presets: {', '.join(presets())})"
+            )
+    study = Study(spec, expand(spec, scale), base, path)
+    if check:
+        check_cells(study)
+    return study

@@ -1,0 +1,233 @@
+"""Study files and the local runner: strict reading, grid expansion, skipping finished cells, and an
+interrupted study (one worker killed, then the whole study stopped) finishing bit for bit equal to an
+uninterrupted one."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+import rlstudy
+from rlstudy.cli import main
+from rlstudy.config.load import load_run_config
+from rlstudy.io.logging import read_csv
+from rlstudy.study.runner import read_status, status_table, study_rows
+from rlstudy.study.spec import load_study
+
+ROOT = Path(__file__).resolve().parents[2]
+SMOKE = ROOT / "studies" / "smoke.yaml"
+SHIPPED = sorted((ROOT / "studies").glob("*.yaml"))
+
+
+def write_study(tmp_path: Path, **changes: object) -> Path:
+    data = yaml.safe_load(SMOKE.read_text())
+    for key, value in changes.items():
+        node = data
+        *parents, last = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"grdi": {}}, ["unknown study key grdi", "did you mean 'grid'"]),
+        ({"eval.episods": 3}, ["unknown study key eval.episods", "'episodes'"]),
+        ({"grid.env": ["Pendulum-v1"]}, ["incompatible", "Pendulum-v1/dqn-none/s0", "Discrete"]),
+        ({"config": "thesiss"}, ["'thesiss'", "did you mean 'thesis'"]),
+        ({"budget.steps": -5}, ["budget.steps", "-5"]),
+        ({"budget.env": {"CartPole-v1": -1}}, ["CartPole-v1", "-1"]),
+        ({"grid.intrinsic": ["curiosty"]}, ["CartPole-v1/ppo-curiosty/s0", "unknown intrinsic method"]),
+        ({"grid.algo": ["ppo", "dqm"]}, ["unknown algorithm 'dqm'", "'dqn'"]),
+        ({"exclude": [{"algorithm": "dqn"}]}, ["unknown exclude key 'algorithm'", "'algo'"]),
+    ],
+)
+def test_bad_study_file_one_line_exit_2_nothing_written(tmp_path, capsys, change, words) -> None:
+    path = write_study(tmp_path, **change)
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("rlstudy: error: ")
+    for w in words:
+        assert w in err, err
+    assert not out.exists()
+
+
+def test_grid_expansion_ids_budgets_exclude_scale_and_pinned_protocol(tmp_path) -> None:
+    path = write_study(
+        tmp_path,
+        **{
+            "grid.env": ["CartPole-v1", "Acrobot-v1"],
+            "grid.seeds": [3, 7],
+            "grid.params": {"algo.gamma": [0.9, 0.99]},
+            "budget": {"steps": 1000, "env": {"Acrobot-v1": 3000}},
+            "exclude": [{"algo": "dqn", "env": "Acrobot-v1"}, {"seed": 7, "algo.gamma": 0.9}],
+            "eval": {"every": 500, "episodes": 4, "deterministic": False, "envs": 2},
+        },
+    )
+    study = load_study(path, scale=0.5)
+    ids = study.ids()
+    assert ids[0] == "CartPole-v1/ppo-none-gamma=0.9/s3"
+    assert "Acrobot-v1/ppo-none-gamma=0.99/s7" in ids
+    assert not any(i.startswith("Acrobot-v1/dqn") for i in ids)
+    assert not any("gamma=0.9/s7" in i for i in ids)
+    assert len(ids) == len(set(ids)) == (2 * 2 * 2 - 2) + (1 * 2 * 2 - 1)
+    assert load_study(path, scale=0.5).ids() == ids  # stable
+    steps = {c.env: c.steps for c in study.cells}
+    assert steps == {"CartPole-v1": 500, "Acrobot-v1": 1500}
+    # the pinned protocol wins over PPO's defaults; the resolved config sits beside the cell's run
+    cell = study.find("Acrobot-v1/ppo-none-gamma=0.99/s7")
+    out = tmp_path / "run"
+    agent = rlstudy.create(
+        cell.algo,
+        cell.env,
+        overrides=list(cell.overrides),
+        seed=cell.seed,
+        total_steps=cell.steps,
+        run_dir=out,
+        quiet=True,
+    )
+    agent.close()
+    cfg = load_run_config(out / "config.yaml")
+    assert (cfg.train.eval_every, cfg.train.eval_episodes, cfg.train.eval_envs) == (250, 4, 2)
+    assert cfg.train.eval_deterministic is False
+    assert (cfg.train.seed, cfg.train.total_steps, cfg.algo.gamma) == (7, 1500, 0.99)
+    assert cfg.intrinsic.name == "none"
+
+
+def test_shipped_studies_read_and_dry_run_writes_nothing(tmp_path, capsys) -> None:
+    assert {p.name for p in SHIPPED} >= {"smoke.yaml", "thesis_im_atari.yaml", "algorithms_walkers.yaml"}
+    thesis = load_study(ROOT / "studies" / "thesis_im_atari.yaml", check=False)
+    assert len({c.group for c in thesis.cells}) == 18 and len(thesis.cells) == 54
+    out = tmp_path / "dry"
+    assert main(["study", str(SMOKE), "--dry-run", "--out", str(out), "--scale", "0.5"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 5 and "1,024 steps" in lines[0] and lines[0].startswith("CartPole-v1/ppo-none/s0")
+    assert not out.exists()
+
+
+# --- the local runner --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def smoke_study(tmp_path_factory) -> Path:
+    """The smoke study run once, uninterrupted, with 2 local workers."""
+    out = tmp_path_factory.mktemp("study") / "smoke"
+    result = rlstudy.run_study(SMOKE, out=out, workers=2, log=lambda line: None)
+    assert set(result["states"].values()) == {"done"}, result
+    return out
+
+
+def cell_dirs(out: Path) -> list[Path]:
+    return [out / c["id"] for c in json.loads((out / "cells.json").read_text())["cells"]]
+
+
+def test_smoke_study_then_rerun_trains_nothing(smoke_study, capsys) -> None:
+    dirs = cell_dirs(smoke_study)
+    assert len(dirs) == 4
+    before = {
+        d: ((d / "checkpoints" / "final" / "meta.json").stat().st_mtime_ns, read_status(d)) for d in dirs
+    }
+    for d in dirs:
+        status = read_status(d)
+        assert status["state"] == "done" and status["steps"] == 2048 and status["attempt"] == 1
+        final = json.loads((d / status["final_eval"]["path"]).read_text())
+        assert final["episodes"] == 3 and final["global_step"] == 2048
+    assert main(["study", str(SMOKE), "--out", str(smoke_study), "--workers", "2"]) == 0
+    assert "4 of 4 cells already done" in capsys.readouterr().err
+    for d in dirs:
+        assert (d / "checkpoints" / "final" / "meta.json").stat().st_mtime_ns == before[d][0]
+        assert read_status(d) == before[d][1]
+    table = status_table(smoke_study)
+    assert table.splitlines()[-1] == "4 done of 4 cells"
+    assert [r["state"] for r in study_rows(smoke_study)] == ["done"] * 4
+
+
+def comparable(run_dir: Path) -> dict[str, object]:
+    """Everything a cell computed, less wall-clock columns."""
+
+    def rows(name: str) -> list[dict[str, str]]:
+        return [
+            {k: v for k, v in r.items() if k not in ("wall_time_s", "sps")} for r in read_csv(run_dir / name)
+        ]
+
+    status = read_status(run_dir)
+    final = json.loads((run_dir / status["final_eval"]["path"]).read_text())
+    return {
+        "updates": rows("updates.csv"),
+        "episodes": rows("episodes.csv"),
+        "evals": rows("evals.csv"),
+        "final": {k: final[k] for k in ("returns", "lengths", "action_counts", "global_step")},
+    }
+
+
+def test_interrupted_study_resumes_bit_for_bit(smoke_study, tmp_path) -> None:
+    out = tmp_path / "interrupted"
+    cmd = [sys.executable, "-m", "rlstudy", "study", str(SMOKE), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    killed = None
+    deadline = time.time() + 60
+    while killed is None and time.time() < deadline and proc.poll() is None:
+        for d in cell_dirs(out) if (out / "cells.json").exists() else []:
+            status = read_status(d)
+            ckpts = list((d / "checkpoints").glob("step_*")) if (d / "checkpoints").exists() else []
+            if status.get("state") == "running" and ckpts and not (d / "checkpoints" / "final").exists():
+                os.kill(int(status["pid"]), signal.SIGKILL)  # one worker dies mid-cell
+                killed = d
+                break
+        time.sleep(0.02)
+    assert killed is not None, "no cell was caught mid-run"
+    # the study retries that cell from its checkpoint; then Ctrl-C stops the whole study
+    deadline = time.time() + 60
+    while read_status(killed).get("attempt", 1) < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode in (0, 130), err
+    assert "died (SIGKILL)" in err
+    if proc.returncode == 130:
+        assert "interrupted" in err
+    assert main(["study", str(SMOKE), "--out", str(out), "--workers", "2"]) == 0
+    assert read_status(killed)["attempt"] >= 2
+    for ref, got in zip(cell_dirs(smoke_study), cell_dirs(out), strict=True):
+        assert read_status(got)["state"] == "done"
+        a, b = comparable(ref), comparable(got)
+        assert a["updates"] and a == b, got
+
+
+def test_failed_cell_is_recorded_and_the_rest_goes_on(tmp_path, capsys) -> None:
+    """A cell that raises is retried, then recorded as failed with its error; the others finish."""
+    path = write_study(
+        tmp_path,
+        **{
+            "grid.algo": ["ppo"],
+            "grid.seeds": 1,
+            "budget.steps": 512,
+            "grid.params": {"env.kwargs": [{}, {"bogus": 1}]},
+        },
+    )
+    out = tmp_path / "out"
+    code = main(["study", str(path), "--out", str(out), "--workers", "2", "--retries", "1"])
+    err = capsys.readouterr().err
+    assert code == 1
+    rows = {r["id"]: r for r in study_rows(out)}
+    bad = next(r for i, r in rows.items() if "bogus" in i)
+    good = next(r for i, r in rows.items() if "bogus" not in i)
+    assert good["state"] == "done" and good["steps"] == 512
+    assert bad["state"] == "failed" and "bogus" in bad["error"]
+    assert read_status(out / bad["id"])["attempt"] == 2
+    assert "retry 1 of 1" in err
+    assert "1 failed" in status_table(out)
+    shutil.rmtree(out)
