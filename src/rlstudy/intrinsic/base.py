@@ -1,0 +1,303 @@
+"""The IntrinsicReward contract: what an intrinsic-motivation (IM) module sees, gives and keeps.
+
+The trainer passes every rollout (on-policy) or sampled batch (off-policy) through the module: the
+module computes its intrinsic reward for the batch (``reward``), learns from the same batch with its
+own optimizer (``update``), and the trainer combines extrinsic and intrinsic rewards in one place
+(``combine_rewards`` in ``intrinsic/normalize.py``). No algorithm knows which method runs.
+
+A batch holds transitions with any leading dims: (B, ...) from a replay sample or (T, N, ...) from a
+rollout; modules flatten them and return rewards shaped like the leading dims.
+"""
+
+from __future__ import annotations
+
+import copy
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import torch
+from pydantic import Field, field_validator
+from torch import nn
+
+from rlstudy.config.schema import Schedule, Strict, check_schedule
+from rlstudy.nets.cnn import Encoder, NatureCNN, ThesisCNN
+from rlstudy.nets.heads import flat_dim, is_image_space
+from rlstudy.nets.mlp import mlp
+
+
+class IntrinsicMethodConfig(Strict):
+    """Fields every method shares; each method's config (``intrinsic/<method>.py``) subclasses it and
+    fixes ``name`` to a literal, so a union of them validates by ``name``."""
+
+    name: str
+    """Intrinsic-motivation method (``rlstudy list`` shows the choices)."""
+    coef: Schedule = 1.0
+    """Weight of the intrinsic reward, r = r_ext + coef * r_int / scale: a constant or ``lin_X``."""
+    normalize: bool = True
+    """Divide the intrinsic reward by the running std of its discounted return, per env along time
+    (Burda et al. 2018, https://arxiv.org/abs/1810.12894, section 2.4)."""
+    episodic: bool = True
+    """Intrinsic returns stop at episode ends. False: they run on across episodes (RND's choice), and
+    actor-critic learners learn them with a second value head."""
+    gamma: float = Field(0.99, ge=0.0, le=1.0)
+    """Discount of the intrinsic return (its normaliser and its value head)."""
+    lr: float = Field(1e-3, gt=0.0)
+    """Adam learning rate of the module's networks."""
+    adam_eps: float = Field(1e-8, gt=0.0)
+    """Adam epsilon."""
+    max_grad_norm: float | None = Field(None, gt=0.0)
+    """Clip the module's global gradient norm to this value; null disables clipping."""
+
+    @field_validator("coef")
+    @classmethod
+    def _coef(cls, v: Schedule) -> Schedule:
+        v = check_schedule(v)
+        start = v if isinstance(v, float) else float(v[len("lin_") :])
+        if start < 0:
+            raise ValueError("coef must be >= 0")
+        return v
+
+
+class NoIntrinsicConfig(IntrinsicMethodConfig):
+    """No intrinsic reward."""
+
+    name: Literal["none"] = "none"
+    """No intrinsic motivation."""
+
+
+@dataclass
+class IMBatch:
+    """Transitions as an IM module sees them; leading dims L = (B,) or (T, N).
+
+    obs, next_obs: (*L, *obs) as the learner sees them (after its observation normaliser, if any);
+    raw_obs, raw_next_obs: (*L, *obs) before that normaliser (None: the same as obs / next_obs);
+    actions: (*L,) for Discrete, (*L, *act) for Box; valid: (*L,) bool, False on steps that are not
+    transitions (the autoreset step), or None when every step is one.
+    """
+
+    obs: torch.Tensor
+    actions: torch.Tensor
+    next_obs: torch.Tensor
+    raw_obs: torch.Tensor | None = None
+    raw_next_obs: torch.Tensor | None = None
+    valid: torch.Tensor | None = None
+
+    def flatten(self, obs_rank: int) -> tuple[IMBatch, tuple[int, ...]]:
+        """The batch with its leading dims merged into one, and those leading dims."""
+        lead = tuple(self.obs.shape[: self.obs.dim() - obs_rank])
+        n = int(np.prod(lead)) if lead else 1
+
+        def f(x: torch.Tensor | None) -> torch.Tensor | None:
+            return None if x is None else x.reshape(n, *x.shape[len(lead) :])
+
+        actions = f(self.actions)
+        assert actions is not None
+        flat = IMBatch(
+            obs=self.obs.reshape(n, *self.obs.shape[len(lead) :]),
+            actions=actions,
+            next_obs=self.next_obs.reshape(n, *self.next_obs.shape[len(lead) :]),
+            raw_obs=f(self.raw_obs),
+            raw_next_obs=f(self.raw_next_obs),
+            valid=None if self.valid is None else self.valid.reshape(n).bool(),
+        )
+        return flat, lead
+
+    def select(self, rows: torch.Tensor) -> IMBatch:
+        """The rows ``rows`` (a (B,) bool mask or index tensor) of a flat batch."""
+
+        def f(x: torch.Tensor | None) -> torch.Tensor | None:
+            return None if x is None else x[rows]
+
+        return IMBatch(
+            self.obs[rows], self.actions[rows], self.next_obs[rows],
+            f(self.raw_obs), f(self.raw_next_obs), f(self.valid),
+        )  # fmt: skip
+
+    @property
+    def raw_obs_or_obs(self) -> torch.Tensor:
+        return self.obs if self.raw_obs is None else self.raw_obs
+
+    @property
+    def raw_next_obs_or_next_obs(self) -> torch.Tensor:
+        return self.next_obs if self.raw_next_obs is None else self.raw_next_obs
+
+
+def _clone(x: Any) -> Any:
+    """A deep copy of a state dict, so later in-place updates do not change a saved one."""
+    if isinstance(x, torch.Tensor):
+        return x.detach().clone()
+    if isinstance(x, dict):
+        return {k: _clone(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return type(x)(_clone(v) for v in x)
+    return copy.deepcopy(x)
+
+
+class IntrinsicReward(ABC):
+    """An intrinsic-motivation module: networks, their optimizer(s), and any running statistics.
+
+    Built as ``Method(cfg, obs_space, action_space, device, seed)``. Subclasses implement
+    ``_reward`` and ``_update`` on flat batches (B, ...) and ``modules`` / ``optimizers``; extra state
+    (normalisers, random generators) goes through ``extra_state`` / ``load_extra_state``.
+    """
+
+    def __init__(
+        self,
+        cfg: IntrinsicMethodConfig,
+        obs_space: gym.Space,
+        action_space: gym.Space,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ) -> None:
+        if not isinstance(action_space, gym.spaces.Discrete | gym.spaces.Box):
+            raise TypeError(f"intrinsic rewards need Discrete or Box actions, got {action_space}")
+        assert obs_space.shape is not None
+        self.cfg = cfg
+        self.obs_space = obs_space
+        self.action_space = action_space
+        self.device = torch.device(device)
+        self.obs_rank = len(obs_space.shape)
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+        self.action_dim = flat_dim(action_space)
+        """Width of the action features: n for Discrete (one-hot), prod(shape) for Box."""
+        self.generator = torch.Generator(device=self.device)
+        """The module's own RNG (minibatch masks, shuffles, samples), so it never moves torch's global one."""
+        self.generator.manual_seed(int(seed))
+        center, scale = torch.zeros(1), torch.ones(1)
+        self.bounded_actions = False
+        """Box actions with finite bounds: their features are rescaled to [-1, 1]."""
+        if isinstance(action_space, gym.spaces.Box):
+            low, high = np.asarray(action_space.low, np.float64), np.asarray(action_space.high, np.float64)
+            if np.isfinite(low).all() and np.isfinite(high).all():
+                center = torch.as_tensor((high + low) / 2.0, dtype=torch.float32).reshape(-1)
+                scale = torch.as_tensor((high - low) / 2.0, dtype=torch.float32).reshape(-1)
+                self.bounded_actions = True
+        self._act_center, self._act_scale = center.to(self.device), scale.to(self.device)
+
+    # --- the contract -----------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def reward(self, batch: IMBatch) -> torch.Tensor:
+        """Intrinsic reward per transition, shaped like the batch's leading dims ((B,) or (T, N)),
+        float32, without gradient. Steps marked invalid get 0."""
+        flat, lead = batch.flatten(self.obs_rank)
+        r = self._reward(flat).float()
+        if flat.valid is not None:
+            r = torch.where(flat.valid, r, torch.zeros_like(r))
+        return r.reshape(lead)
+
+    def update(self, batch: IMBatch) -> dict[str, float]:
+        """One optimizer step on the batch's valid transitions; returns named loss terms as floats."""
+        flat, _ = batch.flatten(self.obs_rank)
+        if flat.valid is not None:
+            flat = flat.select(flat.valid)
+        if flat.obs.shape[0] == 0:
+            return {}
+        for m in self.modules().values():
+            m.train()
+        terms = self._update(flat)
+        return {k: float(v) for k, v in terms.items()}
+
+    def init_stats(self, raw_obs: torch.Tensor) -> None:
+        """Initialise running observation statistics from observations (*L, *obs) of a random agent,
+        before training (RND's warm-up). Methods without such statistics ignore it."""
+        return None
+
+    @abstractmethod
+    def modules(self) -> dict[str, nn.Module]:
+        """Every network of the module by name (the trainer may move them, count their parameters)."""
+
+    @abstractmethod
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        """Every optimizer of the module by name."""
+
+    def extra_state(self) -> dict[str, Any]:
+        """State besides networks and optimizers (running statistics), as plain tensors and numbers."""
+        return {}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        """Restore what ``extra_state`` returned."""
+        return None
+
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, optimizers, extra state and the module's RNG: plain tensors, numbers and dicts,
+        loadable with ``torch.load(weights_only=True)``. A deep copy."""
+        return _clone(
+            {
+                "modules": {k: m.state_dict() for k, m in self.modules().items()},
+                "optimizers": {k: o.state_dict() for k, o in self.optimizers().items()},
+                "extra": self.extra_state(),
+                "generator": self.generator.get_state(),
+            }
+        )
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for k, m in self.modules().items():
+            m.load_state_dict(state["modules"][k])
+        for k, o in self.optimizers().items():
+            o.load_state_dict(state["optimizers"][k])
+        self.load_extra_state(state["extra"])
+        self.generator.set_state(state["generator"].cpu())
+
+    # --- what subclasses implement ----------------------------------------------------------------
+
+    @abstractmethod
+    def _reward(self, batch: IMBatch) -> torch.Tensor:
+        """(B,) intrinsic rewards of a flat batch (called under no_grad)."""
+
+    @abstractmethod
+    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
+        """Losses and one optimizer step on a flat batch of valid transitions."""
+
+    # --- shared helpers ---------------------------------------------------------------------------
+
+    def action_features(self, actions: torch.Tensor) -> torch.Tensor:
+        """(B,) Discrete actions -> one-hot (B, n); (B, *act) Box actions -> (B, A) rescaled to [-1, 1]
+        when the bounds are finite."""
+        if self.discrete:
+            return nn.functional.one_hot(actions.long().reshape(-1), self.action_dim).float()
+        a = actions.reshape(actions.shape[0], -1).float()
+        return (a - self._act_center) / self._act_scale
+
+    def step(self, loss: torch.Tensor, optimizer: torch.optim.Optimizer, params: list[nn.Parameter]) -> None:
+        """zero_grad, backward, optional global-norm clip, step."""
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.cfg.max_grad_norm is not None:
+            nn.utils.clip_grad_norm_(params, self.cfg.max_grad_norm)
+        optimizer.step()
+
+    def adam(self, *modules: nn.Module) -> torch.optim.Adam:
+        params = [p for m in modules for p in m.parameters()]
+        return torch.optim.Adam(params, lr=self.cfg.lr, eps=self.cfg.adam_eps)
+
+
+class VectorEncoder(Encoder):
+    """Vector observations (B, *obs) -> features (B, out_dim) by an MLP over the flattened input."""
+
+    def __init__(self, in_dim: int, hidden: list[int], out_dim: int, activation: str) -> None:
+        super().__init__()
+        self.body = mlp(in_dim, hidden, out_dim, activation)
+        self.out_dim = out_dim
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.body(obs.reshape(obs.shape[0], -1).float())
+
+
+def make_im_encoder(
+    obs_space: gym.Space,
+    cnn: Literal["nature", "thesis"],
+    hidden: list[int],
+    feature_dim: int,
+    activation: str,
+) -> Encoder:
+    """The module's own encoder phi: the Nature (or thesis) CNN on uint8 pixels (C, H, W), scaled by
+    1/255 inside the network; an MLP ``obs -> hidden -> feature_dim`` on vectors."""
+    assert obs_space.shape is not None
+    if is_image_space(obs_space):
+        channels, screen = obs_space.shape[0], obs_space.shape[-1]
+        return NatureCNN(channels, screen) if cnn == "nature" else ThesisCNN(channels, screen)
+    return VectorEncoder(int(np.prod(obs_space.shape)), hidden, feature_dim, activation)

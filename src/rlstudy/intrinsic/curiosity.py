@@ -1,0 +1,104 @@
+"""Curiosity: the Intrinsic Curiosity Module (ICM; Pathak et al. 2017, https://arxiv.org/abs/1705.05363).
+
+    phi            encoder of the module's own (not the policy's): Nature CNN on pixels, MLP on vectors
+    inverse g      a_hat = g(phi(s), phi(s'))           logits (Discrete) or the action (Box, in [-1, 1])
+    forward f      phi_hat(s') = f(phi(s), a)
+    L_inverse      cross-entropy of g's logits (one log-softmax, inside the loss); MSE for Box actions
+    L_forward      1/2 ||f(phi(s), a) - phi(s')||^2            (eq. 5; phi(s) and phi(s') held fixed)
+    loss           lambda * ((1 - beta) * L_inverse + beta * L_forward)   (eq. 7, without the policy term)
+    reward         r_int = eta / 2 * ||f(phi(s), a) - phi(s')||^2         (eq. 6: eta multiplies)
+
+phi learns only from the inverse loss, so it keeps what the agent's actions change and drops what
+they cannot (section 2.2). Pixels enter as uint8 and are scaled by 1/255 inside the encoder; the
+reward is not rescaled.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import gymnasium as gym
+import torch
+from pydantic import Field
+from torch import nn
+
+from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, make_im_encoder
+from rlstudy.nets.mlp import mlp
+
+
+class CuriosityConfig(IntrinsicMethodConfig):
+    name: Literal["curiosity"] = "curiosity"
+    """Curiosity (ICM, Pathak et al. 2017)."""
+    beta: float = Field(0.2, ge=0.0, le=1.0)
+    """Weight of the forward loss against the inverse loss: (1 - beta) L_inverse + beta L_forward."""
+    lam: float = Field(0.1, gt=0.0)
+    """lambda, the weight of the ICM loss (with its own optimizer it scales the step, as in eq. 7)."""
+    eta: float = Field(1.0, gt=0.0)
+    """Reward scale: r_int = eta / 2 * squared forward error in feature space."""
+    feature_dim: int = Field(64, ge=1)
+    """Width of phi's features on vector observations (pixels: the CNN's width)."""
+    hidden: list[int] = Field(default_factory=lambda: [128])
+    """Hidden widths of the encoder MLP (vectors), the inverse and the forward model."""
+    activation: Literal["tanh", "relu", "elu"] = "relu"
+    """Activation between hidden layers."""
+    cnn: Literal["nature", "thesis"] = "nature"
+    """Encoder on pixels: the Nature DQN CNN (512 features) or the thesis variant (128)."""
+
+
+class Curiosity(IntrinsicReward):
+    """ICM over transitions (s, a, s'); reads ``obs`` and ``next_obs`` (what the learner sees)."""
+
+    cfg: CuriosityConfig
+
+    def __init__(
+        self,
+        cfg: CuriosityConfig,
+        obs_space: gym.Space,
+        action_space: gym.Space,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ) -> None:
+        super().__init__(cfg, obs_space, action_space, device, seed)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.encoder = make_im_encoder(obs_space, cfg.cnn, cfg.hidden, cfg.feature_dim, cfg.activation)
+            d = self.encoder.out_dim
+            self.inverse = mlp(2 * d, cfg.hidden, self.action_dim, cfg.activation)
+            self.forward_model = mlp(d + self.action_dim, cfg.hidden, d, cfg.activation)
+        self.nets = nn.ModuleDict(
+            {"encoder": self.encoder, "inverse": self.inverse, "forward_model": self.forward_model}
+        ).to(self.device)
+        self.opt = self.adam(self.nets)
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {"icm": self.nets}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"icm": self.opt}
+
+    def _forward_error(self, phi: torch.Tensor, a: torch.Tensor, phi_next: torch.Tensor) -> torch.Tensor:
+        """||f(phi(s), a) - phi(s')||^2 per transition, (B,)."""
+        pred = self.forward_model(torch.cat([phi, a], dim=-1))
+        return (pred - phi_next).pow(2).sum(-1)
+
+    def _reward(self, batch: IMBatch) -> torch.Tensor:
+        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        return self.cfg.eta / 2.0 * self._forward_error(phi, self.action_features(batch.actions), phi_next)
+
+    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
+        cfg = self.cfg
+        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        a = self.action_features(batch.actions)
+        out = self.inverse(torch.cat([phi, phi_next], dim=-1))
+        if self.discrete:
+            inverse_loss = nn.functional.cross_entropy(out, batch.actions.long().reshape(-1))
+        else:
+            inverse_loss = (out - a).pow(2).sum(-1).mean()
+        forward_loss = 0.5 * self._forward_error(phi.detach(), a, phi_next.detach()).mean()
+        loss = cfg.lam * ((1.0 - cfg.beta) * inverse_loss + cfg.beta * forward_loss)
+        self.step(loss, self.opt, list(self.nets.parameters()))
+        return {
+            "loss_icm": loss.detach(),
+            "loss_inverse": inverse_loss.detach(),
+            "loss_forward": forward_loss.detach(),
+        }

@@ -1,0 +1,222 @@
+"""Empowerment by mutual-information estimation (Kumar 2018, https://arxiv.org/abs/1810.05533;
+Klyubin, Polani and Nehaniv 2005, https://doi.org/10.1109/CEC.2005.1554676).
+
+Empowerment of a state is the channel capacity from an action to the next state,
+E(s) = max_omega I(A; S' | S = s), the most the agent's action can tell about where it lands. The MI is
+estimated with MINE (Belghazi et al. 2018, https://arxiv.org/abs/1801.04062): for any statistics
+network T,
+
+    I(A; S' | s) >= E_joint[T] - log E_marginal[exp T]                          (Donsker-Varadhan, DV)
+
+with joint samples (a, s') ~ omega(a|s) p(s'|s, a) and marginal ones (a, s') ~ omega(a|s) p(s'|s).
+The networks, each trained (one Adam over all of them):
+
+    phi        encoder (Nature CNN on pixels, MLP on vectors) and T(phi(s), a, phi(s')), the critic:
+               trained on the batch's real transitions by the Jensen-Shannon bound (default; Hjelm et
+               al. 2019, https://arxiv.org/abs/1808.06670, eq. 4, with the softplus scale beta)
+                   L_T = -( E_joint[-softplus_beta(-T)] - E_marginal[softplus_beta(T)] )
+               or by the DV bound; marginal samples pair each (s, s') with an action shuffled within
+               the batch. The MINE objective is what shapes phi (no frozen random encoding).
+    f          forward model phi(s') ~ f(phi(s), a), MSE on real transitions (phi held fixed).
+    omega      source policy omega(a | s) (categorical; a tanh-Gaussian for Box actions), trained to
+               maximise the DV bound at each state with samples from the model f, T held fixed:
+               Discrete: exactly, over all action pairs (a, a'): joint (a, f(s, a)), marginal
+               (a, f(s, a')) with a, a' ~ omega independently; Box: K reparameterised samples per
+               state, marginal pairs by shuffling them within the state.
+
+    E_hat(s)   the DV bound under omega at s (nats; with the JS critic, T * beta is the log ratio)
+    reward     r_int(s, a, s') = weight * E_hat(s'): the agent is paid for reaching states where its
+               next action has influence.
+
+No target networks (the thesis code declared two and never used them).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import gymnasium as gym
+import torch
+from pydantic import Field
+from torch import nn
+
+from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, make_im_encoder
+from rlstudy.nets.heads import frozen
+from rlstudy.nets.mlp import ACTIVATIONS, mlp
+
+
+class EmpowermentConfig(IntrinsicMethodConfig):
+    name: Literal["empowerment"] = "empowerment"
+    """Empowerment by MINE (Kumar 2018)."""
+    bound: Literal["js", "dv"] = "js"
+    """MINE bound the critic is trained on: Jensen-Shannon (stable) or Donsker-Varadhan."""
+    softplus_beta: float = Field(1.0, gt=0.0)
+    """Softplus scale beta of the Jensen-Shannon bound (the thesis's 1)."""
+    weight: float = Field(0.01, gt=0.0)
+    """Reward scale: r_int = weight * empowerment estimate (the thesis's 0.01)."""
+    action_samples: int = Field(8, ge=2)
+    """Box actions: source-policy samples per state for the estimate (Discrete sums over all actions)."""
+    feature_dim: int = Field(64, ge=1)
+    """Width of phi's features on vector observations (pixels: the CNN's width)."""
+    hidden: list[int] = Field(default_factory=lambda: [128], min_length=1)
+    """Hidden widths of the encoder MLP (vectors), the forward model, the source policy and the critic."""
+    activation: Literal["tanh", "relu", "elu"] = "relu"
+    """Activation between hidden layers."""
+    cnn: Literal["nature", "thesis"] = "nature"
+    """Encoder on pixels: the Nature DQN CNN (512 features) or the thesis variant (128)."""
+
+
+def _softplus(x: torch.Tensor, beta: float) -> torch.Tensor:
+    return nn.functional.softplus(x, beta=beta)
+
+
+def mine_bound(
+    t_joint: torch.Tensor,
+    w_joint: torch.Tensor,
+    t_marg: torch.Tensor,
+    w_marg: torch.Tensor,
+    kind: Literal["js", "dv"],
+    beta: float = 1.0,
+) -> torch.Tensor:
+    """A MINE lower bound per row from weighted critic values.
+
+    t_joint, w_joint: (B, J) critic values on joint samples and their weights (each row sums to 1);
+    t_marg, w_marg: (B, M) the same for marginal samples. Returns (B,):
+        dv: sum_j w_j t_j - log sum_m w_m exp(t_m)
+        js: sum_j w_j (-softplus_beta(-t_j)) - sum_m w_m softplus_beta(t_m)
+    """
+    if kind == "dv":
+        log_w = torch.log(w_marg.clamp(min=1e-30))
+        return (w_joint * t_joint).sum(-1) - torch.logsumexp(t_marg + log_w, dim=-1)
+    return (w_joint * -_softplus(-t_joint, beta)).sum(-1) - (w_marg * _softplus(t_marg, beta)).sum(-1)
+
+
+class Critic(nn.Module):
+    """T(phi(s), a, phi(s')) -> R. The first layer is split by input, so a grid of K x K (action,
+    next-state) pairs per state costs K^2 additions of hidden vectors, not K^2 first layers."""
+
+    def __init__(self, d: int, a_dim: int, hidden: list[int], activation: str) -> None:
+        super().__init__()
+        self.s = nn.Linear(d, hidden[0])
+        self.a = nn.Linear(a_dim, hidden[0], bias=False)
+        self.n = nn.Linear(d, hidden[0], bias=False)
+        self.act = ACTIVATIONS[activation]()
+        self.rest = mlp(hidden[0], hidden[1:], 1, activation)
+
+    def forward(self, z: torch.Tensor, a: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
+        """z (B, d), a (B, A), z_next (B, d) -> (B,)."""
+        return self.rest(self.act(self.s(z) + self.a(a) + self.n(z_next))).squeeze(-1)
+
+    def grid(self, z: torch.Tensor, a: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
+        """z (B, d), a (B, K, A), z_next (B, K, d) -> (B, K, K): entry [b, i, j] = T(z_b, a_bi, z_next_bj)."""
+        h = self.s(z)[:, None, None] + self.a(a)[:, :, None] + self.n(z_next)[:, None, :]
+        return self.rest(self.act(h)).squeeze(-1)
+
+
+class Empowerment(IntrinsicReward):
+    """Empowerment over transitions; reads ``obs``, ``actions`` and ``next_obs`` (what the learner sees)."""
+
+    cfg: EmpowermentConfig
+
+    def __init__(
+        self,
+        cfg: EmpowermentConfig,
+        obs_space: gym.Space,
+        action_space: gym.Space,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ) -> None:
+        super().__init__(cfg, obs_space, action_space, device, seed)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.encoder = make_im_encoder(obs_space, cfg.cnn, cfg.hidden, cfg.feature_dim, cfg.activation)
+            d, a_dim = self.encoder.out_dim, self.action_dim
+            self.forward_model = mlp(d + a_dim, cfg.hidden, d, cfg.activation)
+            self.source = mlp(d, cfg.hidden, a_dim if self.discrete else 2 * a_dim, cfg.activation)
+            self.critic = Critic(d, a_dim, cfg.hidden, cfg.activation)
+        self.nets = nn.ModuleDict(
+            {
+                "encoder": self.encoder,
+                "forward_model": self.forward_model,
+                "source": self.source,
+                "critic": self.critic,
+            }
+        ).to(self.device)
+        self.opt = self.adam(self.nets)
+        self.eye = torch.eye(a_dim, device=self.device)
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {"empowerment": self.nets}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"empowerment": self.opt}
+
+    def _log_ratio(self, t: torch.Tensor) -> torch.Tensor:
+        """The critic's output as a log density ratio: beta * T for the JS critic, T for DV."""
+        return t if self.cfg.bound == "dv" else self.cfg.softplus_beta * t
+
+    def _source_actions(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Action features (B, K, A) the grid uses and the weights of its joint (B, K) and marginal
+        (B, K*K) cells. Discrete: K = n, every action, weighted by omega; Box: K samples from omega."""
+        b = z.shape[0]
+        if self.discrete:
+            w = torch.softmax(self.source(z), dim=-1)
+            a = self.eye.expand(b, -1, -1)
+            return a, w, (w[:, :, None] * w[:, None, :]).reshape(b, -1)
+        k, a_dim = self.cfg.action_samples, self.action_dim
+        mean, log_std = self.source(z).chunk(2, dim=-1)
+        log_std = log_std.clamp(-5.0, 2.0)
+        eps = torch.randn(b, k, a_dim, generator=self.generator, device=self.device)
+        u = mean[:, None] + log_std.exp()[:, None] * eps
+        a = torch.tanh(u) if self.bounded_actions else u
+        w_joint = torch.full((b, k), 1.0 / k, device=self.device)
+        off = 1.0 - torch.eye(k, device=self.device)
+        w_marg = (off / off.sum()).reshape(1, -1).expand(b, -1)
+        return a, w_joint, w_marg
+
+    def _model_bound(self, z: torch.Tensor) -> torch.Tensor:
+        """The DV bound under omega with next states from the forward model, per state (B,)."""
+        b = z.shape[0]
+        a, w_joint, w_marg = self._source_actions(z)
+        k = a.shape[1]
+        z_rep = z[:, None].expand(-1, k, -1)
+        z_next = self.forward_model(torch.cat([z_rep, a], dim=-1))
+        g = self._log_ratio(self.critic.grid(z, a, z_next))
+        return mine_bound(torch.diagonal(g, dim1=1, dim2=2), w_joint, g.reshape(b, -1), w_marg, "dv")
+
+    @torch.no_grad()
+    def empowerment(self, obs: torch.Tensor) -> torch.Tensor:
+        """The estimate E_hat(s) in nats for observations (*L, *obs) -> (*L,)."""
+        lead = obs.shape[: obs.dim() - self.obs_rank]
+        flat = obs.reshape(-1, *obs.shape[len(lead) :])
+        return self._model_bound(self.encoder(flat)).reshape(lead)
+
+    def _reward(self, batch: IMBatch) -> torch.Tensor:
+        return self.cfg.weight * self._model_bound(self.encoder(batch.next_obs))
+
+    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
+        cfg = self.cfg
+        b = batch.obs.shape[0]
+        z, z_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        a = self.action_features(batch.actions)
+        # Critic and encoder on real transitions; marginal: actions shuffled within the batch.
+        perm = torch.randperm(b, generator=self.generator, device=self.device)
+        t_joint, t_marg = self.critic(z, a, z_next), self.critic(z, a[perm], z_next)
+        uniform = torch.full((1, b), 1.0 / b, device=self.device)
+        critic_bound = mine_bound(t_joint[None], uniform, t_marg[None], uniform, cfg.bound, cfg.softplus_beta)
+        critic_loss = -critic_bound.mean()
+        # Forward model in feature space, phi held fixed.
+        pred = self.forward_model(torch.cat([z.detach(), a], dim=-1))
+        forward_loss = 0.5 * (pred - z_next.detach()).pow(2).sum(-1).mean()
+        # Source policy: maximise the model-based DV bound; the critic and the model held fixed.
+        with frozen(self.critic, self.forward_model):
+            source_bound = self._model_bound(z.detach())
+        source_loss = -source_bound.mean()
+        loss = critic_loss + forward_loss + source_loss
+        self.step(loss, self.opt, list(self.nets.parameters()))
+        return {
+            "loss_critic": critic_loss.detach(),
+            "loss_forward": forward_loss.detach(),
+            "loss_source": source_loss.detach(),
+            "empowerment": source_bound.detach().mean(),
+        }

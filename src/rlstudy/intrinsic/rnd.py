@@ -1,0 +1,136 @@
+"""Random Network Distillation (RND; Burda et al. 2018, https://arxiv.org/abs/1810.12894).
+
+    x           s' normalised by the module's own running mean / std, clipped to [-5, 5] (section 2.4);
+                on stacked frames only the newest frame (appendix A.4); statistics initialised from a
+                random agent's observations (``init_stats``) and updated on every batch learnt from
+    target f    a fixed, randomly initialised network x -> R^k (never trained)
+    predictor   f_hat, trained by MSE to f on a random fraction ``update_proportion`` of each batch
+                (appendix A.5's 0.25; the mask comes from the module's own generator)
+    reward      r_int = ||f_hat(x) - f(x)||^2 / k          (the mean squared error over features)
+
+The reward is computed from the raw next observation (before the learner's observation normaliser),
+since RND normalises it itself.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+import torch
+from pydantic import Field
+from torch import nn
+
+from rlstudy.data.normalize import RunningMeanStd
+from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward
+from rlstudy.nets.cnn import NatureCNN
+from rlstudy.nets.heads import is_image_space
+from rlstudy.nets.mlp import mlp
+
+
+class RNDConfig(IntrinsicMethodConfig):
+    name: Literal["rnd"] = "rnd"
+    """Random Network Distillation (Burda et al. 2018)."""
+    episodic: bool = False
+    """Intrinsic returns run on across episode ends (the paper's non-episodic intrinsic return)."""
+    lr: float = Field(1e-4, gt=0.0)
+    """Adam learning rate of the predictor (the paper's 1e-4)."""
+    update_proportion: float = Field(0.25, gt=0.0, le=1.0)
+    """Fraction of each batch the predictor trains on (appendix A.5: 0.25)."""
+    init_steps: int = Field(1000, ge=0)
+    """Random-agent steps whose observations initialise the normaliser before training (per env)."""
+    obs_clip: float = Field(5.0, gt=0.0)
+    """Clip of the normalised observation."""
+    feature_dim: int = Field(512, ge=1)
+    """Width k of the target's and predictor's output."""
+    hidden: list[int] = Field(default_factory=lambda: [256, 256])
+    """Hidden widths of the MLPs on vector observations (pixels: the Nature CNN trunk)."""
+
+
+class RND(IntrinsicReward):
+    """RND over next observations; reads ``raw_next_obs`` (falls back to ``next_obs``)."""
+
+    cfg: RNDConfig
+
+    def __init__(
+        self,
+        cfg: RNDConfig,
+        obs_space: gym.Space,
+        action_space: gym.Space,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ) -> None:
+        super().__init__(cfg, obs_space, action_space, device, seed)
+        assert obs_space.shape is not None
+        self.image = is_image_space(obs_space)
+        shape = (1, *obs_space.shape[1:]) if self.image else (int(np.prod(obs_space.shape)),)
+        self.rms = RunningMeanStd(shape, self.device)
+        """Running mean / variance of the (last frame of the) raw observation, shape ``shape``."""
+        k = cfg.feature_dim
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            if self.image:
+                # Normalised floats in, so only the Nature CNN's convolutions are reused (its forward
+                # scales uint8 by 1/255); the predictor gets two more dense layers (appendix A.4).
+                t_convs, p_convs = (
+                    NatureCNN(1, obs_space.shape[-1]).convs,
+                    NatureCNN(1, obs_space.shape[-1]).convs,
+                )
+                with torch.no_grad():
+                    flat = t_convs(torch.zeros(1, *shape)).shape[1]
+                self.target = nn.Sequential(t_convs, nn.Linear(flat, k))
+                self.predictor = nn.Sequential(p_convs, mlp(flat, [512, 512], k, "relu"))
+            else:
+                pred_hidden = [*cfg.hidden, cfg.hidden[-1]] if cfg.hidden else []
+                self.target = mlp(shape[0], cfg.hidden, k, "relu")
+                self.predictor = mlp(shape[0], pred_hidden, k, "relu")
+        self.target.to(self.device).requires_grad_(False)
+        self.predictor.to(self.device)
+        self.opt = self.adam(self.predictor)
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {"target": self.target, "predictor": self.predictor}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"predictor": self.opt}
+
+    def extra_state(self) -> dict[str, Any]:
+        return {"obs_rms": self.rms.state_dict()}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        self.rms.load_state_dict(state["obs_rms"])
+
+    def _frames(self, raw: torch.Tensor) -> torch.Tensor:
+        """(B, *obs) -> (B, *shape) float: the newest frame (B, 1, H, W) on pixels, flat on vectors."""
+        if self.image:
+            return raw[:, -1:].float()
+        return raw.reshape(raw.shape[0], -1).float()
+
+    def _normalise(self, x: torch.Tensor) -> torch.Tensor:
+        z = (x.double() - self.rms.mean) / torch.sqrt(self.rms.var + 1e-8)
+        return z.clamp(-self.cfg.obs_clip, self.cfg.obs_clip).float()
+
+    def init_stats(self, raw_obs: torch.Tensor) -> None:
+        """Running statistics from a random agent's raw observations (*L, *obs)."""
+        flat = raw_obs.reshape(-1, *raw_obs.shape[raw_obs.dim() - self.obs_rank :])
+        self.rms.update(self._frames(flat.to(self.device)))
+
+    def _error(self, x: torch.Tensor) -> torch.Tensor:
+        """||f_hat(x) - f(x)||^2 / k per row, (B,)."""
+        return (self.predictor(x) - self.target(x)).pow(2).mean(-1)
+
+    def _reward(self, batch: IMBatch) -> torch.Tensor:
+        return self._error(self._normalise(self._frames(batch.raw_next_obs_or_next_obs)))
+
+    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
+        frames = self._frames(batch.raw_next_obs_or_next_obs)
+        self.rms.update(frames)
+        x = self._normalise(frames)
+        b = x.shape[0]
+        mask = (
+            torch.rand(b, generator=self.generator, device=self.device) < self.cfg.update_proportion
+        ).float()
+        loss = (self._error(x) * mask).sum() / mask.sum().clamp(min=1.0)
+        self.step(loss, self.opt, list(self.predictor.parameters()))
+        return {"loss_rnd": loss.detach()}
