@@ -291,6 +291,7 @@ def test_every_method_on_every_input(name: str, act_space: gym.Space, pixels: bo
     r = m.reward(batch)
     assert r.shape == lead and r.dtype == torch.float32 and not r.requires_grad
     assert torch.isfinite(r).all()
+    assert torch.equal(m.reward(batch), r)  # a function of the module's state and the batch alone
     before = _params(m)
     terms = m.update(batch)
     assert terms and all(isinstance(v, float) and math.isfinite(v) for v in terms.values())
@@ -307,10 +308,7 @@ def test_every_method_on_every_input(name: str, act_space: gym.Space, pixels: bo
     if pixels and name != "rnd":
         # uint8 frames are scaled inside the encoder only; a same-valued float batch gives the same reward
         as_float = IMBatch(batch.obs.float(), batch.actions, batch.next_obs.float())
-        rng = m.generator.get_state()  # Box empowerment samples source actions from it
-        r_float = m.reward(as_float)
-        m.generator.set_state(rng)
-        assert torch.allclose(r_float, m.reward(batch))
+        assert torch.allclose(m.reward(as_float), m.reward(batch))
 
 
 @pytest.mark.parametrize("name", METHODS)

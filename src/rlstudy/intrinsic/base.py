@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import copy
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -123,6 +125,16 @@ class IMBatch:
     @property
     def raw_next_obs_or_next_obs(self) -> torch.Tensor:
         return self.next_obs if self.raw_next_obs is None else self.raw_next_obs
+
+
+@contextmanager
+def seeded(seed: int) -> Iterator[None]:
+    """Within the block torch's global RNGs (CPU and every CUDA device) are seeded with ``seed``;
+    afterwards they are as before, so building a module leaves the learner's random stream alone."""
+    devices = list(range(torch.cuda.device_count())) if torch.cuda.is_available() else []
+    with torch.random.fork_rng(devices=devices):
+        torch.manual_seed(int(seed))
+        yield
 
 
 def _clone(x: Any) -> Any:

@@ -22,7 +22,7 @@ import torch
 from pydantic import Field
 from torch import nn
 
-from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, make_im_encoder
+from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, make_im_encoder, seeded
 from rlstudy.nets.mlp import mlp
 
 
@@ -59,8 +59,7 @@ class Curiosity(IntrinsicReward):
         seed: int = 0,
     ) -> None:
         super().__init__(cfg, obs_space, action_space, device, seed)
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
+        with seeded(seed):
             self.encoder = make_im_encoder(obs_space, cfg.cnn, cfg.hidden, cfg.feature_dim, cfg.activation)
             d = self.encoder.out_dim
             self.inverse = mlp(2 * d, cfg.hidden, self.action_dim, cfg.activation)

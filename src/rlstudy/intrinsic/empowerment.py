@@ -33,14 +33,14 @@ No target networks (the thesis code declared two and never used them).
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import gymnasium as gym
 import torch
 from pydantic import Field
 from torch import nn
 
-from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, make_im_encoder
+from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, make_im_encoder, seeded
 from rlstudy.nets.heads import frozen
 from rlstudy.nets.mlp import ACTIVATIONS, mlp
 
@@ -127,8 +127,7 @@ class Empowerment(IntrinsicReward):
         seed: int = 0,
     ) -> None:
         super().__init__(cfg, obs_space, action_space, device, seed)
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
+        with seeded(seed):
             self.encoder = make_im_encoder(obs_space, cfg.cnn, cfg.hidden, cfg.feature_dim, cfg.activation)
             d, a_dim = self.encoder.out_dim, self.action_dim
             self.forward_model = mlp(d + a_dim, cfg.hidden, d, cfg.activation)
@@ -144,6 +143,8 @@ class Empowerment(IntrinsicReward):
         ).to(self.device)
         self.opt = self.adam(self.nets)
         self.eye = torch.eye(a_dim, device=self.device)
+        self.eval_eps = torch.randn(cfg.action_samples, a_dim, generator=self.generator, device=self.device)
+        """Box actions: the fixed noise (K, A) of the estimate, so a reward is a function of the state alone."""
 
     def modules(self) -> dict[str, nn.Module]:
         return {"empowerment": self.nets}
@@ -155,9 +156,13 @@ class Empowerment(IntrinsicReward):
         """The critic's output as a log density ratio: beta * T for the JS critic, T for DV."""
         return t if self.cfg.bound == "dv" else self.cfg.softplus_beta * t
 
-    def _source_actions(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _source_actions(
+        self, z: torch.Tensor, fresh: bool
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Action features (B, K, A) the grid uses and the weights of its joint (B, K) and marginal
-        (B, K*K) cells. Discrete: K = n, every action, weighted by omega; Box: K samples from omega."""
+        (B, K*K) cells. Discrete: K = n, every action, weighted by omega; Box: K reparameterised
+        samples from omega, with new noise from the module's generator when ``fresh`` (training),
+        else the fixed ``eval_eps`` (the estimate and the reward)."""
         b = z.shape[0]
         if self.discrete:
             w = torch.softmax(self.source(z), dim=-1)
@@ -166,7 +171,10 @@ class Empowerment(IntrinsicReward):
         k, a_dim = self.cfg.action_samples, self.action_dim
         mean, log_std = self.source(z).chunk(2, dim=-1)
         log_std = log_std.clamp(-5.0, 2.0)
-        eps = torch.randn(b, k, a_dim, generator=self.generator, device=self.device)
+        if fresh:
+            eps = torch.randn(b, k, a_dim, generator=self.generator, device=self.device)
+        else:
+            eps = self.eval_eps.expand(b, -1, -1)
         u = mean[:, None] + log_std.exp()[:, None] * eps
         a = torch.tanh(u) if self.bounded_actions else u
         w_joint = torch.full((b, k), 1.0 / k, device=self.device)
@@ -174,10 +182,10 @@ class Empowerment(IntrinsicReward):
         w_marg = (off / off.sum()).reshape(1, -1).expand(b, -1)
         return a, w_joint, w_marg
 
-    def _model_bound(self, z: torch.Tensor) -> torch.Tensor:
+    def _model_bound(self, z: torch.Tensor, fresh: bool = False) -> torch.Tensor:
         """The DV bound under omega with next states from the forward model, per state (B,)."""
         b = z.shape[0]
-        a, w_joint, w_marg = self._source_actions(z)
+        a, w_joint, w_marg = self._source_actions(z, fresh)
         k = a.shape[1]
         z_rep = z[:, None].expand(-1, k, -1)
         z_next = self.forward_model(torch.cat([z_rep, a], dim=-1))
@@ -193,6 +201,12 @@ class Empowerment(IntrinsicReward):
 
     def _reward(self, batch: IMBatch) -> torch.Tensor:
         return self.cfg.weight * self._model_bound(self.encoder(batch.next_obs))
+
+    def extra_state(self) -> dict[str, Any]:
+        return {"eval_eps": self.eval_eps}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        self.eval_eps = state["eval_eps"].to(self.device).clone()
 
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
         cfg = self.cfg
@@ -210,7 +224,7 @@ class Empowerment(IntrinsicReward):
         forward_loss = 0.5 * (pred - z_next.detach()).pow(2).sum(-1).mean()
         # Source policy: maximise the model-based DV bound; the critic and the model held fixed.
         with frozen(self.critic, self.forward_model):
-            source_bound = self._model_bound(z.detach())
+            source_bound = self._model_bound(z.detach(), fresh=True)
         source_loss = -source_bound.mean()
         loss = critic_loss + forward_loss + source_loss
         self.step(loss, self.opt, list(self.nets.parameters()))

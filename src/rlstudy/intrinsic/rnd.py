@@ -23,7 +23,7 @@ from pydantic import Field
 from torch import nn
 
 from rlstudy.data.normalize import RunningMeanStd
-from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward
+from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, seeded
 from rlstudy.nets.cnn import NatureCNN
 from rlstudy.nets.heads import is_image_space
 from rlstudy.nets.mlp import mlp
@@ -68,8 +68,7 @@ class RND(IntrinsicReward):
         self.rms = RunningMeanStd(shape, self.device)
         """Running mean / variance of the (last frame of the) raw observation, shape ``shape``."""
         k = cfg.feature_dim
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
+        with seeded(seed):
             if self.image:
                 # Normalised floats in, so only the Nature CNN's convolutions are reused (its forward
                 # scales uint8 by 1/255); the predictor gets two more dense layers (appendix A.4).
