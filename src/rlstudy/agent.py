@@ -24,7 +24,8 @@ from rlstudy.errors import RLStudyError
 from rlstudy.io.checkpoint import load_arrays, load_checkpoint, load_newest, prune, save_checkpoint
 from rlstudy.io.run_dir import default_run_dir, prepare_run_dir
 from rlstudy.nets.heads import is_image_space
-from rlstudy.seeding import rng_state, seed_everything
+from rlstudy.seeding import isolated_rng, rng_state, seed_everything
+from rlstudy.train.collect import obs_tensor
 
 __version__ = "0.1.0"
 
@@ -86,37 +87,54 @@ class Agent:
             (self.run_dir / "config.yaml").write_text(dump_config(config))
 
     # --- training ------------------------------------------------------------------------------
-    def train(self, steps: int | None = None, until: int | None = None) -> Agent:
+    def train(
+        self,
+        steps: int | None = None,
+        until: int | None = None,
+        episodes: int | None = None,
+        until_episodes: int | None = None,
+    ) -> Agent:
         """Train for ``steps`` more environment steps, or until ``until`` in total (default: the
-        planned ``train.total_steps``). A total beyond the plan becomes the new plan (schedules then
-        anneal over it, and config.yaml records it). Ends with a checkpoint: ``final`` when the target
-        is reached, ``step_N`` when a signal stopped training early."""
+        planned ``train.total_steps``), and at most ``episodes`` more episodes or until
+        ``until_episodes`` in total (default: the planned ``train.total_episodes``, if any): whichever
+        budget is reached first ends training; asking for steps alone drops the episode budget for
+        this call. A total beyond the plan becomes the new plan (schedules then anneal over it, and
+        config.yaml records it). Ends with a checkpoint: ``final`` when a
+        budget is reached, ``step_N`` when a signal stopped training early."""
         from rlstudy.train.loop import Trainer
 
+        plan = self.config.train
         target = until if until is not None else (self.global_step + steps if steps is not None else None)
         if target is None:
-            target = self.config.train.total_steps
-        if target > self.config.train.total_steps:
-            self.config.train.total_steps = target
+            target = plan.total_steps
+        ep_target: int | None
+        if until_episodes is not None or episodes is not None:
+            ep_target = until_episodes if until_episodes is not None else self.episodes + (episodes or 0)
+        else:  # a step budget asked for on its own replaces the planned episode budget
+            ep_target = None if until is not None or steps is not None else plan.total_episodes
+        changed = False
+        if target > plan.total_steps:
+            plan.total_steps = target
             self.algo.total_steps = target
+            changed = True
+        if ep_target is not None and (plan.total_episodes is None or ep_target > plan.total_episodes):
+            plan.total_episodes = ep_target
+            changed = True
+        if changed:
             (self.run_dir / "config.yaml").write_text(dump_config(self.config))
         if self._trainer is None:
             self._trainer = Trainer(self, resume=self._resume)
             self._resume = None
         self.stop_requested = False
         self.stop_signal = None
-        self._trainer.run(target)
+        self._trainer.run(target, ep_target)
         self.save("final" if self.stop_signal is None else f"step_{self.global_step}")
         return self
 
     # --- acting --------------------------------------------------------------------------------
     def _prepare(self, obs: np.ndarray | torch.Tensor) -> torch.Tensor:
-        t = torch.as_tensor(obs, device=self.device)
-        if t.dtype == torch.float64:
-            t = t.float()
-        if self.obs_norm is not None:
-            t = self.obs_norm(t, update=False)
-        return t
+        t = obs_tensor(obs, self.device)
+        return t if self.obs_norm is None else self.obs_norm(t, update=False)  # frozen statistics
 
     def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         """Actions for one observation or a batch of them (numpy in, numpy out, as the env takes them)."""
@@ -155,7 +173,7 @@ class Agent:
             return self.algo.act(obs, deterministic=deterministic)[0]
 
         envs = self._eval_envs
-        with progress_bar(episodes, "evaluating", progress) as advance:
+        with isolated_rng(seed), progress_bar(episodes, "evaluating", progress) as advance:
             result = run_episodes(
                 envs,
                 act,
@@ -196,7 +214,8 @@ class Agent:
         def policy(obs: np.ndarray) -> np.ndarray:
             return self.predict(obs, deterministic=deterministic)
 
-        result = record_episodes(self.config.env, policy, Path(path), episodes, seed, fps, progress, log)
+        with isolated_rng(seed):
+            result = record_episodes(self.config.env, policy, Path(path), episodes, seed, fps, progress, log)
         out = result.as_dict()
         out.update({"global_step": self.global_step, "deterministic": deterministic, "seed": seed})
         return out

@@ -33,6 +33,9 @@ def _parser() -> argparse.ArgumentParser:
         help="override a config value, e.g. --set algo.lr=1e-3 (repeatable)",
     )
     t.add_argument("--steps", type=int, help="environment steps to train, counted over all envs")
+    t.add_argument(
+        "--episodes", type=int, help="episodes to train (with --steps, whichever budget is reached first)"
+    )
     t.add_argument("--seed", type=int)
     t.add_argument("--num-envs", type=int)
     t.add_argument("--device", choices=["auto", "cpu", "cuda"])
@@ -50,6 +53,12 @@ def _parser() -> argparse.ArgumentParser:
         type=int,
         metavar="TOTAL_STEPS",
         help="train to this total instead of the planned one (a larger total improves the agent)",
+    )
+    r.add_argument(
+        "--until-episodes",
+        type=int,
+        metavar="TOTAL_EPISODES",
+        help="train until this many episodes in total (as the thesis improves a 20-episode agent to 100)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -85,13 +94,37 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--window", type=int, default=20, help="moving-average window in episodes (default 20)")
 
     sub.add_parser("list", help="algorithms, intrinsic-motivation methods and presets")
+    _study_parsers(sub)
     return p
 
 
-def _run(agent: Any, until: int | None) -> int:
+def _study_parsers(sub: Any) -> None:
+    s = sub.add_parser(
+        "study", help="train every cell of a study file (skips finished cells, resumes the rest)"
+    )
+    s.add_argument("file", help="study YAML file (see studies/)")
+    s.add_argument("--out", help="study folder (default studies/<name>)")
+    s.add_argument("--backend", choices=["local", "ray"], default="local")
+    s.add_argument("--workers", type=int, help="cells in flight at once (default: one per CPU)")
+    s.add_argument("--ray-address", help="join this Ray cluster (default: start a local Ray instance)")
+    s.add_argument("--scale", type=float, help="multiply every budget (and the evaluation interval) by F")
+    s.add_argument("--dry-run", action="store_true", help="print each cell and its budget; write nothing")
+    s.add_argument("--retries", type=int, default=2, help="restarts of a failed cell from its checkpoint")
+
+    st = sub.add_parser(
+        "study-status", help="a table of a study's cells: state, steps, last evaluation, error"
+    )
+    st.add_argument("dir", help="study folder")
+
+    rp = sub.add_parser("report", help="report.md, report.html and figures for a study folder")
+    rp.add_argument("dir", help="study folder")
+    rp.add_argument("--out", help="output folder (default DIR/report)")
+
+
+def _run(agent: Any, until: int | None, until_episodes: int | None = None) -> int:
     """Train, save, and report how training ended (the last line printed is the run directory)."""
     try:
-        agent.train(until=until)
+        agent.train(until=until, until_episodes=until_episodes)
     finally:
         agent.close()
     if agent.stop_signal is not None:
@@ -119,6 +152,8 @@ def _train(args: argparse.Namespace) -> int:
         overrides.append(f"checkpoint.every_steps={args.checkpoint_every}")
     if args.keep_checkpoints is not None:
         overrides.append(f"checkpoint.keep={args.keep_checkpoints}")
+    if args.episodes is not None:
+        overrides.append(f"train.total_episodes={args.episodes}")
     agent = rlstudy.create(
         args.algo,
         args.env_id,
@@ -142,7 +177,12 @@ def _resume(args: argparse.Namespace) -> int:
     if args.until is not None and args.until < agent.global_step:
         agent.close()
         raise RLStudyError(f"--until {args.until} is below the checkpoint's step {agent.global_step}")
-    return _run(agent, args.until)
+    if args.until_episodes is not None and args.until_episodes < agent.episodes:
+        agent.close()
+        raise RLStudyError(
+            f"--until-episodes {args.until_episodes} is below the checkpoint's {agent.episodes} episodes"
+        )
+    return _run(agent, args.until, args.until_episodes)
 
 
 def _action_choice(p: argparse.ArgumentParser) -> None:
@@ -298,6 +338,43 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace) -> int:
+    import rlstudy
+
+    result = rlstudy.run_study(
+        args.file,
+        out=args.out,
+        backend=args.backend,
+        workers=args.workers,
+        ray_address=args.ray_address,
+        scale=args.scale,
+        dry_run=args.dry_run,
+        retries=args.retries,
+    )
+    if args.dry_run:
+        return 0
+    print(result["out"])
+    if result["interrupted"]:
+        return 130
+    return 1 if any(s == "failed" for s in result["states"].values()) else 0
+
+
+def _study_status(args: argparse.Namespace) -> int:
+    from rlstudy.study.runner import status_table
+
+    print(status_table(args.dir))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    import rlstudy
+
+    paths = rlstudy.report(args.dir, args.out)
+    for path in paths:
+        print(path)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     warnings.formatwarning = lambda msg, cat, *a, **k: f"rlstudy: warning: {msg}\n"  # one line, no source
@@ -309,11 +386,21 @@ def main(argv: list[str] | None = None) -> int:
         "watch": _watch,
         "plot": _plot,
         "list": _list,
+        "study": _study,
+        "study-status": _study_status,
+        "report": _report,
     }
     try:
         return handlers[args.command](args)
     except RLStudyError as e:
         print(f"rlstudy: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a path at the edges (run dir, config, video, plot) that cannot be used
+        where = f" {e.filename}" if e.filename else ""
+        print(
+            f"rlstudy: error: cannot use{where}: {e.strerror or e}; check the path and its permissions",
+            file=sys.stderr,
+        )
         return 2
 
 

@@ -100,7 +100,9 @@ def test_frame_replay_rebuilds_exact_stacks_and_never_mixes_episodes() -> None:
         term = torch.tensor([b[3] for b in batch])
         trunc = torch.tensor([b[4] for b in batch])
         slots = [(rb.pos + j) % rb.capacity for j in range(len(batch))]
-        rb.add(obs, torch.arange(len(batch)), torch.ones(len(batch)), nxt, term, trunc, e)
+        assert list(e) == list(range(3))  # one row per env, in env order
+        valid = torch.ones(len(batch), dtype=torch.bool)
+        rb.add(obs, torch.arange(len(batch)), torch.ones(len(batch)), nxt, term, trunc, valid, term | trunc)
         for j, s in enumerate(slots):
             reference[s] = (batch[j][1], batch[j][2], batch[j][3], batch[j][4])
     assert rb.size == 400
@@ -113,6 +115,34 @@ def test_frame_replay_rebuilds_exact_stacks_and_never_mixes_episodes() -> None:
             np.testing.assert_array_equal(b.obs[j].numpy(), o)
             np.testing.assert_array_equal(b.next_obs[j].numpy(), n)
             assert bool(b.terminated[j]) == te and bool(b.truncated[j]) == tr
+
+
+def test_frame_replay_stacks_go_on_across_a_lost_life() -> None:
+    """Defect 3 of the correctness review: with a lost life reported as terminated, the frame replay
+    closed its episode there and rebuilt the next stacks from the newest frame repeated ([6,6,6,6])
+    while the agent acted on the real stack ([3,4,5,6]). The replay follows the env's own episode
+    ends; a FIRE step after the lost life (not a transition) still moves the frames on."""
+
+    def frame(t: int) -> np.ndarray:
+        return np.full((1, 84, 84), t, dtype=np.uint8)
+
+    def stack(t: int) -> torch.Tensor:
+        return torch.as_tensor(np.concatenate([frame(max(t - 3 + k, 0)) for k in range(4)]))[None]
+
+    rb = FrameReplay(100, (4, 84, 84), 1, torch.device("cpu"), n_actions=6)
+    no, yes = torch.tensor([False]), torch.tensor([True])
+    for t in range(12):
+        life_lost = t == 5  # the step from frame 5 to 6 loses a life; the game goes on
+        fire = t == 6  # the step after it presses FIRE for the agent: not a transition
+        rb.add(stack(t), torch.tensor([0]), torch.zeros(1), stack(t + 1), yes if life_lost else no, no,
+               no if fire else yes, no)  # fmt: skip
+    assert rb.size == 11
+    batch = rb.gather(np.arange(rb.size))
+    # slot 5: the step that lost the life; slot 6: the first after FIRE, acting on stack 7
+    for slot, t in zip([5, 6, 7, 8], [5, 7, 8, 9], strict=True):
+        np.testing.assert_array_equal(batch.obs[slot].numpy(), stack(t)[0].numpy())
+        np.testing.assert_array_equal(batch.next_obs[slot].numpy(), stack(t + 1)[0].numpy())
+    assert bool(batch.terminated[5]) and not bool(batch.terminated[6])
 
 
 def test_frame_replay_memory_per_transition() -> None:
@@ -152,3 +182,38 @@ def test_clipped_training_reward_and_raw_episode_score() -> None:
     assert ep.ret == raw_sum > learn_sum > 0  # the logged score is raw; the learner saw sign(r)
     assert learn_sum == positives  # each scoring step (10 to 200 points) counts +1 for the learner
     assert life_terms == 2  # Space Invaders: 3 lives, two lost before the game is over
+
+
+@pytest.mark.parametrize("vectorization", ["vector_entry_point", "sync"])
+def test_fire_is_pressed_after_a_lost_life_in_games_that_wait_for_it(vectorization: str) -> None:
+    """Defect 7 of the correctness review: FIRE was pressed at real resets only, so with life loss as
+    a training termination a Breakout agent that never chose FIRE stalled after its first lost life
+    until the frame cap. Now the collector presses it once after each lost life, on both env paths:
+    an always-NOOP policy loses all five lives and ends the game. The FIRE step counts as a game step
+    and is not a transition (valid False)."""
+    cfg = EnvConfig(id="ALE/Breakout-v5", vectorization=vectorization, atari=PLAIN, max_episode_steps=5000)
+    envs = make_vec_env(cfg, seed=0)
+    c = Collector(
+        envs,
+        torch.device("cpu"),
+        seed=0,
+        env_actions=lambda a: a.numpy(),
+        life_loss_terminal=True,
+        fire_after_life_loss=True,
+    )
+    noop = torch.zeros(1, dtype=torch.long)
+    lost, fired, steps, episodes = 0, 0, 0, []
+    after_loss = False
+    while not episodes:
+        s = c.step(lambda obs: (noop, {}))
+        steps += 1
+        if after_loss:  # the step after a lost life: FIRE, not a learning transition
+            assert int(s.actions[0]) == 1 and not bool(s.valid[0])
+            fired += 1
+        elif not bool(s.env_done[0]):
+            assert int(s.actions[0]) == 0
+        after_loss = bool(s.terminated[0]) and not bool(s.env_done[0])
+        lost += int(bool(s.terminated[0]))
+        episodes = s.episodes
+    assert lost == 5 and fired == 4  # the fifth life lost is game over: no FIRE after it
+    assert episodes[0].length == steps < 5000  # FIRE steps count in the game's length

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 
 from rlstudy.config.load import build_config, parse_override, presets
@@ -121,3 +122,47 @@ def test_walkers_preset_values() -> None:
     assert build_config("reinforce", "CartPole-v1", config="walkers").algo.lr == 3e-4
     a2c = build_config("a2c", "CartPole-v1", config="walkers")
     assert a2c.algo.lr == 3e-4 and a2c.algo.gamma == 0.99 and a2c.algo.net.activation == "relu"
+
+
+def _leaves(d: dict, prefix: str = "") -> list[tuple[str, object]]:
+    out: list[tuple[str, object]] = []
+    for k, v in d.items():
+        if isinstance(v, dict) and k not in ("kwargs",):
+            out += _leaves(v, f"{prefix}{k}.")
+        else:
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+FAMILY_ENV = {
+    ("classic", True): "CartPole-v1",
+    ("classic", False): "Pendulum-v1",
+    ("atari", True): "ALE/Pong-v5",
+    ("mujoco", False): "HalfCheetah-v5",
+}
+
+
+def test_every_builtin_default_passes_the_strict_schema_and_takes_effect() -> None:
+    """A misspelt key in config/defaults.py fails here, in CI, not on a user's first run: every
+    (algo, family) and (algo, env) entry is built through the strict schema and each of its values
+    is found in the resolved config."""
+    from rlstudy.algos import ALGORITHMS
+    from rlstudy.config.defaults import ENV_DEFAULTS, FAMILY_DEFAULTS
+
+    cases = []
+    for (algo, family), layer in FAMILY_DEFAULTS.items():
+        discrete = gym.spaces.Discrete in ALGORITHMS[algo].action_spaces
+        env = FAMILY_ENV.get((family, discrete)) or FAMILY_ENV[(family, not discrete)]
+        cases.append((algo, env, layer))
+    cases += [(algo, env, layer) for (algo, env), layer in ENV_DEFAULTS.items()]
+    assert len(cases) == len(FAMILY_DEFAULTS) + len(ENV_DEFAULTS)
+    for algo, env, layer in cases:
+        cfg = build_config(algo, env, None, None, quiet=True).model_dump(mode="json")
+        for key, value in _leaves(layer):
+            node: object = cfg
+            for part in key.split("."):
+                assert isinstance(node, dict) and part in node, f"{algo}/{env}: {key} is not a config key"
+                node = node[part]
+            if (algo, env) in ENV_DEFAULTS and layer is not ENV_DEFAULTS[(algo, env)]:
+                continue  # a family value the env's own entry overrides
+            assert node == value, f"{algo}/{env}: {key} resolved to {node!r}, the default says {value!r}"

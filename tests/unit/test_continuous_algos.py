@@ -81,9 +81,13 @@ def test_tanh_gaussian_logp_matches_torch_transformed_distribution() -> None:
     ref = dist.log_prob(torch.tanh(u)).sum(-1)
     torch.testing.assert_close(tanh_gaussian_logp(u, mean, log_std), ref, rtol=1e-4, atol=1e-4)
     # the env-unit density differs by sum log(scale): what the log-prob must NOT include
-    env_units = TransformedDistribution(
-        Normal(mean, log_std.exp()), [TanhTransform(cache_size=1), AffineTransform(loc, scale)]
-    ).log_prob(loc + scale * torch.tanh(u)).sum(-1)
+    env_units = (
+        TransformedDistribution(
+            Normal(mean, log_std.exp()), [TanhTransform(cache_size=1), AffineTransform(loc, scale)]
+        )
+        .log_prob(loc + scale * torch.tanh(u))
+        .sum(-1)
+    )
     torch.testing.assert_close(ref - env_units, torch.log(scale).sum().expand(64), rtol=1e-4, atol=1e-4)
 
 

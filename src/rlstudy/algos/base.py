@@ -106,7 +106,7 @@ class Algorithm(ABC):
 
     def finite(self, terms: dict[str, torch.Tensor]) -> dict[str, float]:
         """Loss terms as floats; a non-finite term stops training with a message naming it (rule 7 of
-        DESIGN.md). A parameter that turned non-finite makes the next loss non-finite; before each
+        ARCHITECTURE.md). A parameter that turned non-finite makes the next loss non-finite; before each
         checkpoint ``check_parameters`` makes sure none is saved, so the last good checkpoint stays."""
         values = torch.stack(
             [torch.as_tensor(v).detach().float().reshape(()) for v in terms.values()]

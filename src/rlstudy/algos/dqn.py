@@ -47,6 +47,8 @@ class DQNConfig(OffPolicyConfig):
     name: Literal["dqn"] = "dqn"
     lr: float | str = 1e-4
     """Adam learning rate (constant or lin_X)."""
+    adam_eps: float = Field(1e-8, gt=0.0)
+    """Adam epsilon: torch's (and SB3's) default, which the zoo's DQN recipes use."""
     max_grad_norm: float | None = Field(10.0, gt=0.0)
     """Clip the global gradient norm; null disables."""
     net: NetConfig = Field(
@@ -88,6 +90,7 @@ class NoisyLinear(nn.Module):
 
     def __init__(self, n_in: int, n_out: int, sigma0: float) -> None:
         super().__init__()
+        self.noise = True  # False: the mean weights only (greedy evaluation)
         bound = 1.0 / n_in**0.5
         self.mu_w = nn.Parameter(torch.empty(n_out, n_in).uniform_(-bound, bound))
         self.mu_b = nn.Parameter(torch.empty(n_out).uniform_(-bound, bound))
@@ -106,6 +109,8 @@ class NoisyLinear(nn.Module):
         self.eps_b.copy_(e_out)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.noise:
+            return nn.functional.linear(x, self.mu_w, self.mu_b)
         return nn.functional.linear(
             x, self.mu_w + self.sigma_w * self.eps_w, self.mu_b + self.sigma_b * self.eps_b
         )
@@ -135,6 +140,18 @@ class QNetwork(nn.Module):
         for m in self.modules():
             if isinstance(m, NoisyLinear):
                 m.resample()
+
+    def mean_q(self, obs: torch.Tensor) -> torch.Tensor:
+        """Q-values (B, A) of the mean weights: noisy layers without their noise (Fortunato et al.
+        2018 evaluate greedy policies so); the same as ``forward`` without noisy layers."""
+        noisy = [m for m in self.modules() if isinstance(m, NoisyLinear)]
+        for m in noisy:
+            m.noise = False
+        try:
+            return self(obs)
+        finally:
+            for m in noisy:
+                m.noise = True
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values (B, A)."""
@@ -183,10 +200,12 @@ class DQN(Algorithm):
         self, obs: torch.Tensor, deterministic: bool = False
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         with torch.inference_mode():
-            if self.cfg.noisy and not deterministic:
+            if deterministic:
+                return self.q.mean_q(obs).argmax(-1), {}
+            if self.cfg.noisy:
                 self.q.resample_noise()
             greedy = self.q(obs).argmax(-1)
-            if deterministic or self.cfg.noisy:
+            if self.cfg.noisy:
                 return greedy, {}
             explore = torch.rand(greedy.shape, device=self.device) < self.epsilon
             random = torch.randint(0, self.n_actions, greedy.shape, device=self.device)
@@ -203,9 +222,9 @@ class DQN(Algorithm):
         else:
             self.epsilon = max(e.end, e.start * e.decay**episodes)
         due = global_step // self.cfg.target_update_interval
-        if due > self.target_syncs:
+        for _ in range(due - self.target_syncs):  # one Polyak step per interval passed (several envs)
             polyak(self.q_target, self.q, self.cfg.tau)
-            self.target_syncs = due
+        self.target_syncs = max(self.target_syncs, due)
 
     def update(self, batch: Transitions) -> dict[str, float]:
         cfg = self.cfg

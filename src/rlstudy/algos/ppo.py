@@ -40,7 +40,8 @@ class PPOConfig(OnPolicyConfig):
     normalize_advantage: bool = True
     """Standardise advantages within each minibatch."""
     target_kl: float | None = Field(None, gt=0.0)
-    """Stop the epochs early once the approximate KL exceeds this."""
+    """Stop the epochs at the first minibatch whose approximate KL to the rollout's policy exceeds
+    1.5 x this, before its gradient step (SB3's rule); null never stops early."""
     log_std_init: float = 0.0
     """Initial log-std of the Gaussian policy (Box actions)."""
 
@@ -139,6 +140,9 @@ class PPO(Algorithm):
                 terms = ppo_loss(
                     new_logp, b_logp, b_adv, value, b_value, b_ret, entropy, clip, cfg.clip_value, record
                 )
+                if cfg.target_kl is not None and float(terms["approx_kl"]) > 1.5 * cfg.target_kl:
+                    stop = True  # the policy moved too far from the one that collected the rollout
+                    break
                 loss = (
                     terms["loss_policy"]
                     + cfg.vf_coef * terms["loss_value"]
@@ -153,12 +157,9 @@ class PPO(Algorithm):
                 for k, v in terms.items():
                     sums[k] = sums[k] + v.detach() if k in sums else v.detach()
                 count += 1
-                if cfg.target_kl is not None and float(terms["approx_kl"]) > 1.5 * cfg.target_kl:
-                    stop = True  # the policy moved too far from the one that collected the rollout
-                    break
             if stop:
                 break
-        out = self.finite({k: v / count for k, v in sums.items()})
+        out = self.finite({k: v / count for k, v in sums.items()}) if count else {}
         var_ret = ret.var()
         out["explained_variance"] = float(1.0 - (ret - old_values).var() / var_ret) if var_ret > 0 else 0.0
         out["lr"] = lr

@@ -170,7 +170,6 @@ PENDULUM_TD3: dict[str, Any] = {
 }
 
 ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
-    # zoo ppo.yml CartPole-v1
     # zoo ppo.yml Pendulum-v1 without gSDE (not implemented here): normalised obs and rewards, 4 envs,
     # 1024-step rollouts, gamma 0.9, lr 1e-3, 10 epochs
     ("ppo", "Pendulum-v1"): {
@@ -187,6 +186,7 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 200_000, "eval_every": 10_000, "eval_episodes": 20},
     },
+    # zoo ppo.yml CartPole-v1
     ("ppo", "CartPole-v1"): {
         "env": {"num_envs": 8},
         "algo": {

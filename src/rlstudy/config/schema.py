@@ -213,6 +213,9 @@ class EnvConfig(Strict):
 class TrainConfig(Strict):
     total_steps: int = Field(100_000, ge=1)
     """Planned environment steps, counted over all envs."""
+    total_episodes: int | None = Field(None, ge=1)
+    """Planned episodes (whole games, over all envs), as the thesis counts its budgets; whichever of
+    the step and episode budgets is reached first ends the run. null: steps only."""
     seed: int = Field(0, ge=0)
     """Seed for python, numpy, torch and the environments."""
     device: Literal["auto", "cpu", "cuda"] = "auto"

@@ -4,7 +4,7 @@ A transition's observation is a stack of the last k frames, and its next observa
 them; storing both stacks costs 2k frames per transition, storing each frame once costs about one.
 Each env gets its own ring of frames (frames of different envs never mix), and each transition keeps
 the position of its newest observation frame and of its episode's first frame. Stacks are rebuilt at
-sample time: slots before the episode's first frame repeat that frame (DESIGN.md rule 5), so no
+sample time: slots before the episode's first frame repeat that frame (ARCHITECTURE.md rule 5), so no
 sampled stack ever mixes two episodes. The next observation's newest frame follows the observation's.
 
 Memory: frames take ``1.01 x H x W`` bytes per transition (1% slack for the first frame of each
@@ -34,8 +34,11 @@ def frame_replay_bytes(capacity: int, frame_shape: tuple[int, ...], num_envs: in
 class FrameReplay:
     """Uniform replay over (stack, action, reward, next stack, terminated, truncated), frames stored once.
 
-    ``add`` takes full stacks (B, k, H, W) uint8 with the env index of each row, in the order the
-    envs produced them; transitions of one env must arrive in time order.
+    ``add`` takes one vector step of every env (N, k, H, W) uint8, in time order. Its episode
+    bookkeeping follows the env's own episode ends (``env_done``), not the learner's ``terminated``:
+    with a lost life reported as terminated the acting stack goes on across it, and so must the
+    rebuilt one. A step that is not a transition (``valid`` False) mid-episode, such as the FIRE a
+    lost life needs, still moves the env's frames on.
     """
 
     def __init__(
@@ -89,7 +92,8 @@ class FrameReplay:
         next_obs: torch.Tensor,
         terminated: torch.Tensor,
         truncated: torch.Tensor,
-        envs: np.ndarray,
+        valid: torch.Tensor,
+        env_done: torch.Tensor,
     ) -> None:
         o = obs.cpu().numpy()
         nxt = next_obs[:, -1].cpu().numpy()
@@ -97,7 +101,14 @@ class FrameReplay:
         r = rewards.cpu().numpy()
         te = terminated.cpu().numpy().astype(bool)
         tr = truncated.cpu().numpy().astype(bool)
-        for j, e in enumerate(np.asarray(envs).tolist()):
+        ok = valid.cpu().numpy().astype(bool)
+        done = env_done.cpu().numpy().astype(bool)
+        for e in range(o.shape[0]):
+            j = e
+            if not ok[j]:
+                if self.open[e] and not done[j]:
+                    self._push(e, nxt[j])  # the game moved on without a transition (FIRE)
+                continue
             if not self.open[e]:
                 # first transition of an episode: store its first frame (the newest of the reset stack)
                 self.start[e] = self._push(e, o[j, -1])
@@ -110,7 +121,7 @@ class FrameReplay:
             self.env[i], self.frame[i], self.ep_start[i] = e, f, self.start[e]
             self.pos = (self.pos + 1) % self.capacity
             self.size = min(self.size + 1, self.capacity)
-            if te[j] or tr[j]:
+            if done[j]:
                 self.open[e] = False
 
     def _valid(self, idx: np.ndarray) -> np.ndarray:

@@ -69,9 +69,14 @@ class RewardScaler:
         self.clip = clip
 
     def __call__(self, rewards: torch.Tensor, done: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        """Update the statistics with one vector step (N,) and return its scaled rewards."""
         self.ret = torch.where(valid, self.ret * self.gamma + rewards.double(), self.ret)
         self.rms.update(self.ret[valid])
         self.ret = torch.where(done, 0.0, self.ret)
+        return self.scale(rewards)
+
+    def scale(self, rewards: torch.Tensor) -> torch.Tensor:
+        """Rewards of any shape divided by the current std, statistics untouched (replay sampling)."""
         return (rewards.double() / torch.sqrt(self.rms.var + 1e-8)).clamp(-self.clip, self.clip).float()
 
     def state_dict(self) -> dict:

@@ -9,7 +9,7 @@ episode on a life loss (the collector turns a lost life into a training-only ter
 ``env.atari.terminal_on_life_loss`` is set, so logged episodes and evaluations are whole games).
 Where they differ, see ``README.md`` (Atari): the RNG streams behind no-op starts and sticky actions.
 The fast path pads a fresh stack with zeros; ``FirstFramePadding`` makes it repeat the first frame, as
-the Gymnasium path does (DESIGN.md rule 5).
+the Gymnasium path does (ARCHITECTURE.md rule 5).
 """
 
 from __future__ import annotations

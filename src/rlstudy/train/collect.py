@@ -1,13 +1,19 @@
 """Stepping a vector env with a policy. Knows nothing of learning.
 
 With ``life_loss_terminal`` (Atari's episodic-life trick) a lost life is reported as ``terminated``
-to the learner while the game, the logged episode and its return go on to the real game over.
+to the learner while the game, the logged episode and its return go on to the real game over; with
+``fire_after_life_loss`` too (games that wait for FIRE, as rl-baselines3-zoo's AtariWrapper) the next
+step of that env presses FIRE whatever the policy chose: it counts as a game step (return, length,
+global step) but, like the autoreset step, is ``valid = False`` for learning (nobody chose it).
 
 Gymnasium 1.x vector envs autoreset on the NEXT step: after an env reports terminated or truncated,
 its next ``step`` ignores the action and returns the first observation of a new episode (reward 0,
 both flags False). That step is marked ``valid = False`` here, so no stored transition ever joins the
 final observation of one episode to the first of the next. Episode returns are summed from the raw
 rewards; the training reward (sign-clipped for Atari, optionally scaled) is returned beside them.
+``raw_obs`` / ``raw_next_obs`` / ``raw_rewards`` are the same before the running normalisers (what an
+off-policy replay stores, so old entries never carry old statistics); ``env_done`` is the env's own
+episode end, which a lost life never is.
 """
 
 from __future__ import annotations
@@ -22,6 +28,14 @@ import torch
 from rlstudy.data.normalize import ObsNormalizer, RewardScaler
 
 Policy = Callable[[torch.Tensor], tuple[torch.Tensor, dict[str, torch.Tensor]]]
+FIRE = 1  # ALE's action 1 in games whose meanings list it second (minimal and full action sets)
+
+
+def obs_tensor(obs: np.ndarray | torch.Tensor, device: torch.device) -> torch.Tensor:
+    """Observations as the networks take them: on ``device``, float64 as float32 (MuJoCo observes
+    float64; networks and replay use float32, half the memory), other dtypes (uint8 frames) kept."""
+    t = torch.as_tensor(obs, device=device)
+    return t.float() if t.dtype == torch.float64 else t
 
 
 @dataclass
@@ -46,6 +60,10 @@ class Step:
     valid: torch.Tensor
     all_valid: bool
     episodes: list[Episode] = field(default_factory=list)
+    raw_obs: torch.Tensor | None = None
+    raw_next_obs: torch.Tensor | None = None
+    raw_rewards: torch.Tensor | None = None
+    env_done: torch.Tensor | None = None
 
 
 class Collector:
@@ -60,6 +78,7 @@ class Collector:
         clip_reward: bool = False,
         update_stats: bool = True,
         life_loss_terminal: bool = False,
+        fire_after_life_loss: bool = False,
     ) -> None:
         self.envs = envs
         self.n = envs.num_envs
@@ -70,15 +89,17 @@ class Collector:
         self.clip_reward = clip_reward
         self.update_stats = update_stats
         self.life_loss_terminal = life_loss_terminal
+        self.fire_after_life_loss = life_loss_terminal and fire_after_life_loss
         self.reset(seed)
 
     def reset(self, seed: int | None) -> None:
         """Start fresh episodes in every env."""
         obs, info = self.envs.reset(seed=seed)
-        self.obs = self._prepare(obs)
+        self.raw_obs, self.obs = self._prepare(obs)
         self.lives: np.ndarray | None = np.asarray(info["lives"]).copy() if "lives" in info else None
         self.rooms: list[set[int]] = [set() for _ in range(self.n)]
         self.resetting = np.zeros(self.n, dtype=bool)
+        self.firing = np.zeros(self.n, dtype=bool)
         self.ep_return = np.zeros(self.n, dtype=np.float64)
         self.ep_length = np.zeros(self.n, dtype=np.int64)
 
@@ -86,7 +107,9 @@ class Collector:
         """The episodes in flight as the collector sees them (the envs' own state is captured apart)."""
         return {
             "obs": self.obs.clone(),
+            "raw_obs": None if self.obs_norm is None else self.raw_obs.clone(),
             "resetting": self.resetting.copy(),
+            "firing": self.firing.copy(),
             "ep_return": self.ep_return.copy(),
             "ep_length": self.ep_length.copy(),
             "lives": None if self.lives is None else self.lives.copy(),
@@ -95,32 +118,40 @@ class Collector:
 
     def load_state_dict(self, s: dict) -> None:
         self.obs = s["obs"].to(self.device)
+        self.raw_obs = self.obs if s.get("raw_obs") is None else s["raw_obs"].to(self.device)
         self.resetting = np.asarray(s["resetting"], dtype=bool).copy()
+        self.firing = np.asarray(s.get("firing", np.zeros(self.n)), dtype=bool).copy()
         self.ep_return = np.asarray(s["ep_return"], dtype=np.float64).copy()
         self.ep_length = np.asarray(s["ep_length"], dtype=np.int64).copy()
         self.lives = None if s.get("lives") is None else np.asarray(s["lives"]).copy()
         self.rooms = [set(r) for r in s.get("rooms", [[] for _ in range(self.n)])]
 
-    def _prepare(self, obs: np.ndarray) -> torch.Tensor:
-        t = torch.as_tensor(obs, device=self.device)
-        if t.dtype == torch.float64:
-            t = t.float()  # MuJoCo observes float64; networks and replay use float32 (half the memory)
-        if self.obs_norm is not None:
-            t = self.obs_norm(t, update=self.update_stats)
-        return t
+    def _prepare(self, obs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """(raw, normalised) observations on the device (the same tensor without a normaliser)."""
+        t = obs_tensor(obs, self.device)
+        return t, t if self.obs_norm is None else self.obs_norm(t, update=self.update_stats)
 
     def step(self, policy: Policy) -> Step:
-        obs = self.obs
+        obs, raw_obs = self.obs, self.raw_obs
         actions, extras = policy(obs)
-        next_obs_np, rewards, terminated, truncated, info = self.envs.step(self.env_actions(actions))
-        valid = ~self.resetting
+        env_actions = self.env_actions(actions)
+        firing = self.firing
+        if firing.any():
+            env_actions = env_actions.copy()  # may share memory with the policy's (CPU) actions
+            env_actions[firing] = FIRE
+            actions = actions.clone()
+            actions[torch.as_tensor(firing, device=actions.device)] = FIRE
+        next_obs_np, rewards, terminated, truncated, info = self.envs.step(env_actions)
+        live = ~self.resetting  # a game step (counted in the episode), FIRE presses included
+        valid = live & ~firing  # a step the policy chose: what learning may use
         rewards = np.asarray(rewards, dtype=np.float64)
-        self.ep_return += np.where(valid, rewards, 0.0)
-        self.ep_length += valid
+        self.ep_return += np.where(live, rewards, 0.0)
+        self.ep_length += live
         if "room" in info:
-            for i in np.flatnonzero(valid):
+            for i in np.flatnonzero(live):
                 self.rooms[i].add(int(info["room"][i]))
-        ended = np.logical_or(terminated, truncated) & valid
+        env_done = np.logical_or(terminated, truncated)
+        ended = env_done & live
         episodes = []
         for i in np.flatnonzero(ended):
             rooms = len(self.rooms[i]) if "room" in info else None
@@ -128,20 +159,38 @@ class Collector:
             self.ep_return[i] = 0.0
             self.ep_length[i] = 0
             self.rooms[i] = set()
-        self.resetting = np.logical_or(terminated, truncated)
+        self.resetting = env_done
         learn_terminated = np.asarray(terminated, dtype=bool)
+        self.firing = np.zeros(self.n, dtype=bool)
         if self.life_loss_terminal and "lives" in info:
             # training only: a lost life ends the stretch a return may bootstrap across; the game goes on
             lives = np.asarray(info["lives"])
             if self.lives is not None:
-                learn_terminated = learn_terminated | (valid & (lives < self.lives))
+                lost = live & (lives < self.lives)
+                learn_terminated = learn_terminated | lost
+                if self.fire_after_life_loss:
+                    self.firing = lost & ~env_done
             self.lives = lives.copy()
         train_r = np.sign(rewards) if self.clip_reward else rewards
-        r = torch.as_tensor(train_r, dtype=torch.float32, device=self.device)
+        raw_r = torch.as_tensor(train_r, dtype=torch.float32, device=self.device)
         term = torch.as_tensor(learn_terminated, device=self.device)
         trunc = torch.as_tensor(truncated, device=self.device)
         valid_t = torch.as_tensor(valid, device=self.device)
-        if self.reward_scaler is not None:
-            r = self.reward_scaler(r, term | trunc, valid_t)
-        self.obs = self._prepare(next_obs_np)
-        return Step(obs, actions, extras, r, term, trunc, self.obs, valid_t, bool(valid.all()), episodes)
+        r = raw_r if self.reward_scaler is None else self.reward_scaler(raw_r, term | trunc, valid_t)
+        self.raw_obs, self.obs = self._prepare(next_obs_np)
+        return Step(
+            obs,
+            actions,
+            extras,
+            r,
+            term,
+            trunc,
+            self.obs,
+            valid_t,
+            bool(valid.all()),
+            episodes,
+            raw_obs=raw_obs,
+            raw_next_obs=self.raw_obs,
+            raw_rewards=raw_r,
+            env_done=torch.as_tensor(env_done, device=self.device),
+        )

@@ -19,11 +19,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from rlstudy.analysis.evaluate import eval_seed
+from rlstudy.analysis.evaluate import action_names, eval_seed
 from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig
 from rlstudy.data.frames import FrameReplay
 from rlstudy.data.nstep import NStepAccumulator
-from rlstudy.data.replay import PrioritizedReplay, ReplayBuffer
+from rlstudy.data.replay import PrioritizedReplay, ReplayBuffer, Transitions
 from rlstudy.data.rollout import Rollout
 from rlstudy.envs.state import capture as capture_envs
 from rlstudy.envs.state import restore as restore_envs
@@ -72,6 +72,12 @@ def make_replay(
     return ReplayBuffer(*args), nstep
 
 
+def waits_for_fire(envs: gym.vector.VectorEnv, env_id: str) -> bool:
+    """Whether an Atari game's second action is FIRE (the games that wait for it after a lost life)."""
+    names = action_names(envs, env_id)
+    return names is not None and len(names) > 1 and names[1] == "FIRE"
+
+
 class Trainer:
     def __init__(self, agent: Agent, resume: dict[str, Any] | None = None) -> None:
         """``resume``: what a checkpoint holds beyond the agent (trainer state, RNG, arrays); the
@@ -89,6 +95,9 @@ class Trainer:
             reward_scaler=agent.reward_scaler,
             clip_reward=agent.is_atari and cfg.env.atari.clip_reward,
             life_loss_terminal=agent.is_atari and cfg.env.atari.terminal_on_life_loss,
+            fire_after_life_loss=agent.is_atari
+            and cfg.env.atari.fire_reset
+            and waits_for_fire(agent.envs, cfg.env.id),
         )
         if resume is not None:
             truncate_logs(agent.run_dir, agent.global_step)
@@ -173,15 +182,18 @@ class Trainer:
         set_rng_state(resume["rng"])
 
     # --- the loop ------------------------------------------------------------------------------
-    def run(self, until: int) -> None:
+    def run(self, until: int, until_episodes: int | None = None) -> None:
+        """Train until ``until`` environment steps or ``until_episodes`` episodes (None: no episode
+        budget), whichever comes first, or until a signal asks to stop."""
         agent = self.agent
+        episodes = until_episodes if until_episodes is not None else float("inf")
         previous = self._catch_signals()
         self.running = True
         self._clock = self._flushed = time.perf_counter()
         self._sps_mark = (agent.global_step, self._clock)
         try:
             with ProgressDisplay(until, agent.global_step, enabled=self.cfg.train.progress) as progress:
-                while agent.global_step < until and not agent.stop_requested:
+                while agent.global_step < until and agent.episodes < episodes and not agent.stop_requested:
                     if self.algo.on_policy:
                         self.on_policy_iteration()
                     else:
@@ -241,44 +253,52 @@ class Trainer:
         policy = self.random_policy if warm else self.algo.act
         before = agent.global_step
         s = self.collector.step(policy)
+        # the replay stores values before the running normalisers; sampling normalises them with the
+        # statistics of the moment (``normalized``), so old entries never carry old statistics
+        obs, nxt, rew = s.raw_obs, s.raw_next_obs, s.raw_rewards
+        assert obs is not None and nxt is not None and rew is not None and s.env_done is not None
         if self.nstep is not None:
-            ready = self.nstep.add(
-                s.obs, s.actions, s.rewards, s.next_obs, s.terminated, s.truncated, s.valid
-            )
+            ready = self.nstep.add(obs, s.actions, rew, nxt, s.terminated, s.truncated, s.valid)
             if ready is not None:
                 assert isinstance(self.replay, ReplayBuffer)  # the frame replay refuses n-step
                 self.replay.add(**ready)
         elif isinstance(self.replay, FrameReplay):
-            v = s.valid
-            envs = np.flatnonzero(v.cpu().numpy())
-            self.replay.add(
-                s.obs[v], s.actions[v], s.rewards[v], s.next_obs[v], s.terminated[v], s.truncated[v], envs
-            )
+            self.replay.add(obs, s.actions, rew, nxt, s.terminated, s.truncated, s.valid, s.env_done)
         elif s.all_valid:
-            self.replay.add(s.obs, s.actions, s.rewards, s.next_obs, s.terminated, s.truncated)
+            self.replay.add(obs, s.actions, rew, nxt, s.terminated, s.truncated)
         else:
             v = s.valid
-            self.replay.add(
-                s.obs[v], s.actions[v], s.rewards[v], s.next_obs[v], s.terminated[v], s.truncated[v]
-            )
+            self.replay.add(obs[v], s.actions[v], rew[v], nxt[v], s.terminated[v], s.truncated[v])
         self.count(s)
         if self.action_counts.numel():
             acts = s.actions if s.all_valid else s.actions[s.valid]
             self.action_counts += torch.bincount(acts.long(), minlength=self.action_counts.numel())
-        crossed = agent.global_step // cfg.train_freq > before // cfg.train_freq
+        # train_freq counts steps over all envs: N envs may cross several boundaries in one vector step
+        crossed = agent.global_step // cfg.train_freq - before // cfg.train_freq
         if crossed and agent.global_step > cfg.learning_starts:
+            n_updates = crossed * cfg.gradient_steps
             sums: dict[str, float] = {}
             per = self.replay if isinstance(self.replay, PrioritizedReplay) else None
             if per is not None:
                 frac = min(agent.global_step / max(self.cfg.train.total_steps, 1), 1.0)
                 per.beta = self.replay_beta0 + (1.0 - self.replay_beta0) * frac
-            for _ in range(cfg.gradient_steps):
-                batch = self.replay.sample(cfg.batch_size)
+            for _ in range(n_updates):
+                batch = self.normalized(self.replay.sample(cfg.batch_size))
                 for k, x in self.algo.update(batch).items():
                     sums[k] = sums.get(k, 0.0) + x
                 if per is not None and batch.new_priorities is not None and batch.indices is not None:
                     per.update_priorities(batch.indices, batch.new_priorities)
-            self.log_update({k: x / cfg.gradient_steps for k, x in sums.items()})
+            self.log_update({k: x / n_updates for k, x in sums.items()})
+
+    def normalized(self, batch: Transitions) -> Transitions:
+        """A sampled batch of raw values as the learner sees them: observations and rewards through
+        the running normalisers' current statistics (frozen: sampling never updates them)."""
+        norm, scaler = self.agent.obs_norm, self.agent.reward_scaler
+        if norm is not None:
+            batch.obs, batch.next_obs = norm(batch.obs, update=False), norm(batch.next_obs, update=False)
+        if scaler is not None:
+            batch.rewards = scaler.scale(batch.rewards)
+        return batch
 
     def random_policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         return self.algo.random_actions(obs.shape[0]), {}
