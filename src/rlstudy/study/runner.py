@@ -458,8 +458,8 @@ class _RayPool:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.capacity = self.workers or cpus
         self.threads = max(1, cpus // self.capacity)
-        self.remote = ray.remote(_ray_cell).options(
-            num_cpus=self.threads, num_gpus=self.gpu, max_calls=1, max_retries=0
+        self.remote = ray.remote(num_cpus=self.threads, num_gpus=self.gpu, max_calls=1, max_retries=0)(
+            _ray_cell
         )
 
     def start_up(self) -> None:
