@@ -142,7 +142,8 @@ def test_smoke_study_then_rerun_trains_nothing(smoke_study, capsys) -> None:
     }
     for d in dirs:
         status = read_status(d)
-        assert status["state"] == "done" and status["steps"] == 2048 and status["attempt"] == 1
+        assert status["state"] == "done" and status["steps"] == 2048
+        assert status["attempt"] == 1, status["errors"]
         final = json.loads((d / status["final_eval"]["path"]).read_text())
         assert final["episodes"] == 3 and final["global_step"] == 2048
     assert main(["study", str(SMOKE), "--out", str(smoke_study), "--workers", "2"]) == 0
@@ -228,6 +229,7 @@ def test_failed_cell_is_recorded_and_the_rest_goes_on(tmp_path, capsys) -> None:
     assert good["state"] == "done" and good["steps"] == 512
     assert bad["state"] == "failed" and "bogus" in bad["error"]
     assert read_status(out / bad["id"])["attempt"] == 2
+    assert len(read_status(out / bad["id"])["errors"]) == 2
     assert "retry 1 of 1" in err
     assert "1 failed" in status_table(out)
     shutil.rmtree(out)

@@ -746,15 +746,16 @@ def _on_off_policy(
             off = [r for r in sel if r[3] == "off-policy"]
             for a in on:
                 for b in off:
-                    bigger = a if abs(a[4][0]) > abs(b[4][0]) else b
+                    sizes = (abs(round(a[4][0], 2)), abs(round(b[4][0], 2)))
+                    larger = (
+                        "the two changes are equal in size"
+                        if sizes[0] == sizes[1]
+                        else f"the larger change is {(a if sizes[0] > sizes[1] else b)[2]}'s"
+                    )
                     sentences.append(
                         f"On {env}, {im} changes {a[2]}'s final return by {a[4][0]:+.2f} {a[5]} and "
-                        f"{b[2]}'s by {b[4][0]:+.2f} {b[5]}; the larger change is {bigger[2]}'s"
-                        + (
-                            ", and the intervals overlap."
-                            if _ci_overlap(a[5], b[5])
-                            else ", and the intervals do not overlap."
-                        )
+                        f"{b[2]}'s by {b[4][0]:+.2f} {b[5]}; {larger}, and the intervals "
+                        + ("overlap." if _ci_overlap(a[5], b[5]) else "do not overlap.")
                     )
     for s in sentences:
         rep.p(s)

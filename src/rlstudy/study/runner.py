@@ -12,6 +12,7 @@ algo, intrinsic, seed, steps, params, overrides) and one run directory per cell 
 | ``final_eval`` | path of the final evaluation's JSON (relative to the cell) and its ``mean_return`` |
 | ``wall_s`` | seconds the cell's processes ran, over all attempts |
 | ``error`` | the last error (an exception's one line, or how the worker process died) |
+| ``errors`` | every attempt's error, oldest first |
 | ``pid``, ``host`` | the process that ran (or runs) the cell |
 
 Each cell runs in a process of its own (runs set process-wide state: seeds, torch threads). A cell
@@ -119,7 +120,14 @@ def run_cell(
     previous = read_status(run_dir)
     attempt = int(previous.get("attempt", 0)) + 1
     wall = float(previous.get("wall_s", 0.0))
-    common = {"pid": os.getpid(), "host": socket.gethostname(), "attempt": attempt, "id": cell["id"]}
+    history = list(previous.get("errors", []))  # survives a fresh start that clears the folder
+    common = {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "attempt": attempt,
+        "id": cell["id"],
+        "errors": history,
+    }
     agent: Any = None
     try:
         import rlstudy
@@ -176,6 +184,7 @@ def run_cell(
         line = f"{type(e).__name__}: {e}".splitlines()[0]
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "error.txt").write_text(traceback.format_exc())
+        common["errors"] = [*history, line]
         write_status(run_dir, state="failed", error=line, wall_s=wall + time.time() - started, **common)
         return 1
     finally:
@@ -355,7 +364,9 @@ def _drive(
                 status = read_status(run_dir)
                 error = status.get("error") if code == 1 else _death(code)
                 if code != 1:
-                    write_status(run_dir, state="failed", error=error)
+                    write_status(
+                        run_dir, state="failed", error=error, errors=[*status.get("errors", []), error]
+                    )
                 if tries[cell_id] <= retries and stop["signal"] is None:
                     say(f"study: {cell_id} failed ({error}); retry {tries[cell_id]} of {retries}")
                     pending.insert(0, cell)
