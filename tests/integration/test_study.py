@@ -196,10 +196,10 @@ def test_interrupted_study_resumes_bit_for_bit(smoke_study, tmp_path) -> None:
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode in (0, 130), err
-    assert "died (SIGKILL)" in err
-    if proc.returncode == 130:
-        assert "interrupted" in err
+    assert proc.returncode == 130, err
+    assert "died (SIGKILL)" in err and "interrupted" in err
+    stopped = [read_status(d).get("state") for d in cell_dirs(out)]
+    assert "interrupted" in stopped or None in stopped, stopped  # some cell left to finish
     assert main(["study", str(SMOKE), "--out", str(out), "--workers", "2"]) == 0
     assert read_status(killed)["attempt"] >= 2
     for ref, got in zip(cell_dirs(smoke_study), cell_dirs(out), strict=True):

@@ -708,6 +708,18 @@ def _on_off_policy(
                 ]
             )
             de = difference(ex, ey) if len(ex) and len(ey) else None
+            same = [
+                c.final["returns"] == t.final["returns"]
+                and c.final["action_counts"] == t.final["action_counts"]
+                for c in group
+                for t in groups[twin]
+                if c.seed == t.seed and c.final and t.final
+            ]
+            if same and all(same):
+                sentences.append(
+                    f"On {env}, every {variant} cell's final evaluation equals its {twin} twin's episode for "
+                    f"episode: here {head} made no measurable difference to {algo}."
+                )
             rows.append(
                 [
                     env,
