@@ -18,5 +18,5 @@ def test_pendulum_minus_200_within_20k_for_2_of_3_seeds(algo: str, tmp_path: Pat
 
 
 def test_ppo_pendulum_minus_250_within_200k_for_2_of_3_seeds(tmp_path: Path) -> None:
-    reached = reached_by_seed("ppo", "Pendulum-v1", 200_000, -250.0, tmp_path)
+    reached = reached_by_seed("ppo", "Pendulum-v1", 200_000, -250.0, tmp_path, eval_every=10_000)
     assert sum(v is not None for v in reached.values()) >= 2, reached

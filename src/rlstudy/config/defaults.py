@@ -29,10 +29,16 @@ ZOO_MUJOCO_TD3: dict[str, Any] = {
     "train": {"total_steps": 1_000_000, "eval_every": 50_000},
 }
 
+# Periodic evaluation of the classic-control defaults: 10 episodes every 25,000 steps keeps it under
+# 10% of a default run (20 episodes every 5,000 steps cost half of PPO's CartPole run:
+# benchmarks/bench_default_runs.py).
+CLASSIC_EVAL: dict[str, Any] = {"eval_every": 25_000, "eval_episodes": 10}
+
 FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("ppo", "classic"): {
         "env": {"num_envs": 8},
         "algo": {"n_steps": 256, "batch_size": 64, "epochs": 10, "lr": 3e-4, "gae_lambda": 0.95},
+        "train": CLASSIC_EVAL,
     },
     # zoo atari: 8 envs, n_steps 128, 4 epochs, batch 256, lin_2.5e-4, clip lin_0.1, ent 0.01, and
     # SB3's AtariWrapper ends a training episode at each lost life (evaluation still plays whole games)
@@ -73,6 +79,7 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("a2c", "classic"): {
         "env": {"num_envs": 8},
         "algo": {"n_steps": 5, "lr": 7e-4, "optimizer": "rmsprop", "gae_lambda": 1.0, "ent_coef": 0.0},
+        "train": CLASSIC_EVAL,
     },
     # zoo a2c.yml MuJoCo (*mujoco-defaults): normalised obs and rewards, otherwise SB3's defaults (1 env)
     ("a2c", "mujoco"): {
@@ -85,10 +92,12 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("reinforce", "classic"): {
         "env": {"num_envs": 1},
         "algo": {"n_steps": 1024, "lr": 1e-3, "baseline": True, "normalize_returns": True},
+        "train": CLASSIC_EVAL,
     },
     ("dqn", "classic"): {
         "env": {"num_envs": 1},
         "algo": {"lr": 1e-4, "buffer_size": 50_000, "learning_starts": 1_000, "batch_size": 64},
+        "train": CLASSIC_EVAL,
     },
     # zoo atari: buffer 100k, lr 1e-4, batch 32, learning_starts 100k, target every 1k, train every 4,
     # episodic life in training (AtariWrapper)
@@ -184,7 +193,7 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "lr": 1e-3,
             "clip": 0.2,
         },
-        "train": {"total_steps": 200_000, "eval_every": 10_000, "eval_episodes": 20},
+        "train": {"total_steps": 200_000, "eval_every": 20_000, "eval_episodes": 10},
     },
     # zoo ppo.yml CartPole-v1
     ("ppo", "CartPole-v1"): {
@@ -199,17 +208,15 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "lr": "lin_0.001",
             "clip": "lin_0.2",
         },
-        "train": {"total_steps": 100_000, "eval_every": 5_000, "eval_episodes": 20},
+        "train": {"total_steps": 100_000, **CLASSIC_EVAL},
     },
     # zoo a2c.yml CartPole-v1 (n_envs 8, ent_coef 0, 5e5 steps; the rest SB3's defaults)
     ("a2c", "CartPole-v1"): {
         "env": {"num_envs": 8},
         "algo": {"ent_coef": 0.0},
-        "train": {"total_steps": 500_000, "eval_every": 5_000, "eval_episodes": 20},
+        "train": {"total_steps": 500_000, **CLASSIC_EVAL},
     },
-    ("reinforce", "CartPole-v1"): {
-        "train": {"total_steps": 300_000, "eval_every": 5_000, "eval_episodes": 20},
-    },
+    ("reinforce", "CartPole-v1"): {"train": {"total_steps": 300_000}},
     # zoo dqn.yml CartPole-v1 (exploration_fraction 0.16 of its 5e4 steps = 8,000 steps)
     ("dqn", "CartPole-v1"): {
         "env": {"num_envs": 1},
@@ -225,7 +232,7 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "epsilon": {"schedule": "linear", "start": 1.0, "end": 0.04, "decay_steps": 8_000},
             "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
         },
-        "train": {"total_steps": 100_000, "eval_every": 5_000, "eval_episodes": 20},
+        "train": {"total_steps": 100_000, **CLASSIC_EVAL},
     },
     ("sac", "Pendulum-v1"): PENDULUM_SMALL,
     # noise std 0.1 torque = 0.05 of the half-range 2 (as the zoo)

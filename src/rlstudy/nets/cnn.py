@@ -21,8 +21,11 @@ class ImageEncoder(Encoder):
     """A CNN over uint8 frames."""
 
 
-class NatureCNN(ImageEncoder):
-    """Mnih et al. 2015: conv 32x8/4, 64x4/2, 64x3/1, dense 512 (ReLU throughout)."""
+class ConvTrunk(ImageEncoder):
+    """Mnih et al. 2015's convolutions (32x8/4, 64x4/2, 64x3/1, ReLU), then the dense layers
+    ``dense_sizes`` (ReLU); subclasses name the sizes."""
+
+    dense_sizes: tuple[int, ...] = ()
 
     def __init__(self, in_channels: int, screen: int = 84, ortho_init: bool = True) -> None:
         super().__init__()
@@ -37,35 +40,25 @@ class NatureCNN(ImageEncoder):
             nn.Flatten(),
         )
         with torch.no_grad():
-            flat = self.convs(torch.zeros(1, in_channels, screen, screen)).shape[1]
-        self.dense = nn.Sequential(wrap(nn.Linear(flat, 512)), nn.ReLU())
-        self.out_dim = 512
+            width = self.convs(torch.zeros(1, in_channels, screen, screen)).shape[1]
+        layers: list[nn.Module] = []
+        for size in self.dense_sizes:
+            layers += [wrap(nn.Linear(width, size)), nn.ReLU()]
+            width = size
+        self.dense = nn.Sequential(*layers)
+        self.out_dim = width
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.dense(self.convs(obs.float() / 255.0))
 
 
-class ThesisCNN(ImageEncoder):
+class NatureCNN(ConvTrunk):
+    """Mnih et al. 2015: the convolutions, then dense 512."""
+
+    dense_sizes = (512,)
+
+
+class ThesisCNN(ConvTrunk):
     """The thesis variant: the same three convolutions, then dense 3136 -> 256 -> 128."""
 
-    def __init__(self, in_channels: int, screen: int = 84, ortho_init: bool = True) -> None:
-        super().__init__()
-        wrap = init_layer if ortho_init else (lambda m: m)
-        self.convs = nn.Sequential(
-            wrap(nn.Conv2d(in_channels, 32, 8, stride=4)),
-            nn.ReLU(),
-            wrap(nn.Conv2d(32, 64, 4, stride=2)),
-            nn.ReLU(),
-            wrap(nn.Conv2d(64, 64, 3, stride=1)),
-            nn.ReLU(),
-            nn.Flatten(),
-        )
-        with torch.no_grad():
-            flat = self.convs(torch.zeros(1, in_channels, screen, screen)).shape[1]
-        self.dense = nn.Sequential(
-            wrap(nn.Linear(flat, 256)), nn.ReLU(), wrap(nn.Linear(256, 128)), nn.ReLU()
-        )
-        self.out_dim = 128
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.dense(self.convs(obs.float() / 255.0))
+    dense_sizes = (256, 128)

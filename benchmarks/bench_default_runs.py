@@ -1,0 +1,124 @@
+"""A default run as a user meets it: `rlstudy train ALGO ENV` with the built-in defaults, the whole
+default budget, process start included, then the final agent evaluated on 20 fresh episodes.
+
+For every (algo, env) pair and seed this runs the CLI in a subprocess and reports
+- wall time of the whole command, and the training time rlstudy logs (evaluation excluded), so
+  ``eval share = 1 - training / wall`` (process start counts against evaluation: an upper bound);
+- the final agent's mean return over 20 episodes (`rlstudy evaluate --json`, seeds no periodic
+  evaluation used) against the env's threshold, and whether 2 of 3 seeds (DQN: 3 of 3) meet it.
+Targets: periodic evaluation costs at most 10% of a default run; the final agent is solved.
+
+Usage:
+    python benchmarks/bench_default_runs.py [--pairs ppo:CartPole-v1 dqn:CartPole-v1 ...]
+        [--seeds 0 1 2] [--budget-scale 1.0] [--out benchmarks/results/default_runs.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+THRESHOLDS = {"CartPole-v1": 475.0, "Pendulum-v1": -200.0}
+PAIRS = (
+    "ppo:CartPole-v1",
+    "dqn:CartPole-v1",
+    "a2c:CartPole-v1",
+    "reinforce:CartPole-v1",
+    "sac:Pendulum-v1",
+    "td3:Pendulum-v1",
+    "ddpg:Pendulum-v1",
+    "ppo:Pendulum-v1",
+)
+DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "default_runs.json"
+
+
+def rlstudy_bin() -> str:
+    return str(Path(sys.executable).parent / "rlstudy")
+
+
+def default_budget(algo: str, env_id: str, overrides: list[str]) -> int:
+    from rlstudy.config.load import build_config
+
+    return build_config(algo, env_id, None, overrides, quiet=True).train.total_steps
+
+
+def run_one(
+    algo: str, env_id: str, seed: int, steps: int, folder: Path, overrides: list[str]
+) -> dict[str, Any]:
+    run = folder / f"{algo}-{env_id}-s{seed}"
+    cmd = [rlstudy_bin(), "train", algo, env_id, "--seed", str(seed), "--steps", str(steps)]
+    cmd += ["--run-dir", str(run), "--quiet", "--set", "log.tensorboard=false"]
+    for o in overrides:
+        cmd += ["--set", o]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    meta = json.loads((run / "checkpoints" / "final" / "meta.json").read_text())
+    import torch
+
+    state = torch.load(run / "checkpoints" / "final" / "state.pt", weights_only=True, map_location="cpu")
+    train_s = float(state["counters"]["elapsed_s"])
+    out = subprocess.run(
+        [rlstudy_bin(), "evaluate", str(run), "--episodes", "20", "--seed", str(900_000 + seed), "--json"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    final = json.loads(out.stdout)["mean_return"]
+    return {
+        "algo": algo,
+        "env": env_id,
+        "seed": seed,
+        "steps": int(meta["global_step"]),
+        "wall_s": round(wall, 1),
+        "train_s": round(train_s, 1),
+        "eval_share": round(1.0 - train_s / wall, 3),
+        "final_return": round(float(final), 1),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--pairs", nargs="+", default=list(PAIRS), help="ALGO:ENV pairs")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--budget-scale", type=float, default=1.0, help="x the default budget (2: twice it)")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    p.add_argument("--set", dest="overrides", action="append", default=[], help="KEY=VALUE for every run")
+    args = p.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for pair in args.pairs:
+            algo, env_id = pair.split(":")
+            steps = int(default_budget(algo, env_id, args.overrides) * args.budget_scale)
+            for seed in args.seeds:
+                row = run_one(algo, env_id, seed, steps, Path(tmp), args.overrides)
+                print(json.dumps(row), flush=True)
+                rows.append(row)
+    print("\n| algo | env | steps | wall s (median) | eval share (max) | final return per seed | solved |")
+    print("|---|---|---:|---:|---:|---|---|")
+    for pair in args.pairs:
+        algo, env_id = pair.split(":")
+        mine = [r for r in rows if r["algo"] == algo and r["env"] == env_id]
+        need = len(mine) if algo == "dqn" else (2 * len(mine) + 2) // 3
+        hits = sum(r["final_return"] >= THRESHOLDS[env_id] for r in mine)
+        finals = ", ".join(f"{r['final_return']:g}" for r in mine)
+        print(
+            f"| {algo} | {env_id} | {mine[0]['steps']:,} | {statistics.median(r['wall_s'] for r in mine):.0f} "
+            f"| {max(r['eval_share'] for r in mine):.0%} | {finals} | {hits}/{len(mine)} (need {need}) |"
+        )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"cpus": os.cpu_count(), "scale": args.budget_scale, "overrides": args.overrides}
+    args.out.write_text(json.dumps({**meta, "runs": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
