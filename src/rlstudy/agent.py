@@ -21,6 +21,8 @@ from rlstudy.config.schema import RunConfig
 from rlstudy.data.normalize import ObsNormalizer, RewardScaler
 from rlstudy.envs.factory import make_vec_env
 from rlstudy.errors import RLStudyError
+from rlstudy.intrinsic import IntrinsicReturnNormalizer, IntrinsicReward, make_intrinsic
+from rlstudy.intrinsic.rnd import RNDConfig
 from rlstudy.io.checkpoint import load_arrays, load_checkpoint, load_newest, prune, save_checkpoint
 from rlstudy.io.run_dir import default_run_dir, prepare_run_dir
 from rlstudy.nets.heads import is_image_space
@@ -28,6 +30,9 @@ from rlstudy.seeding import isolated_rng, rng_state, seed_everything
 from rlstudy.train.collect import obs_tensor
 
 __version__ = "0.1.0"
+INTRINSIC_SEED_OFFSET = 7919
+"""The IM module's networks and RND's warm-up envs are seeded with train.seed plus this (a prime),
+so they never share a stream with the learner's networks or the training envs."""
 
 
 def resolve_device(name: str) -> torch.device:
@@ -69,6 +74,18 @@ class Agent:
             if config.env.normalize_reward
             else None
         )
+        im = config.intrinsic
+        self.intrinsic: IntrinsicReward | None = make_intrinsic(
+            im, obs_space, act_space, self.device, seed=config.train.seed + INTRINSIC_SEED_OFFSET
+        )
+        """The intrinsic-motivation module (None without IM); the trainer passes batches through it."""
+        self.intrinsic_norm = (
+            IntrinsicReturnNormalizer(self.envs.num_envs, im.gamma, im.episodic, self.device)
+            if self.intrinsic is not None and im.normalize
+            else None
+        )
+        if fresh and self.intrinsic is not None and isinstance(im, RNDConfig) and im.init_steps > 0:
+            self._init_intrinsic_stats(im.init_steps)
         self.global_step = 0
         self.episodes = 0
         self.updates = 0
@@ -85,6 +102,27 @@ class Agent:
         self._eval_envs: gym.vector.VectorEnv | None = None
         if fresh:
             (self.run_dir / "config.yaml").write_text(dump_config(config))
+
+    def _init_intrinsic_stats(self, steps: int) -> None:
+        """RND's warm-up (Burda et al. 2018, section 2.4): ``steps`` vector steps of uniformly random
+        actions on a separate copy of the training envs (its own seed and action RNG, so the training
+        envs and torch's random streams are untouched) initialise the module's observation statistics."""
+        assert self.intrinsic is not None
+        seed = self.config.train.seed + INTRINSIC_SEED_OFFSET
+        envs = make_vec_env(self.config.env, seed=seed, training=True)
+        try:
+            space = envs.action_space
+            space.seed(seed)
+            obs, _ = envs.reset(seed=seed)
+            chunk: list[torch.Tensor] = [obs_tensor(obs, self.device)]
+            for i in range(steps):
+                obs, *_ = envs.step(space.sample())
+                chunk.append(obs_tensor(obs, self.device))
+                if len(chunk) == 64 or i == steps - 1:
+                    self.intrinsic.init_stats(torch.stack(chunk))
+                    chunk = []
+        finally:
+            envs.close()
 
     # --- training ------------------------------------------------------------------------------
     def train(
@@ -228,6 +266,8 @@ class Agent:
             "algo": self.algo.state_dict(),
             "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None,
             "reward_scaler": self.reward_scaler.state_dict() if self.reward_scaler is not None else None,
+            "intrinsic": self.intrinsic.state_dict() if self.intrinsic is not None else None,
+            "intrinsic_norm": self.intrinsic_norm.state_dict() if self.intrinsic_norm is not None else None,
             "counters": {
                 "global_step": self.global_step,
                 "episodes": self.episodes,
@@ -250,6 +290,10 @@ class Agent:
             self.obs_norm.load_state_dict(state["obs_norm"])
         if self.reward_scaler is not None and state.get("reward_scaler") is not None:
             self.reward_scaler.load_state_dict(state["reward_scaler"])
+        if self.intrinsic is not None and state.get("intrinsic") is not None:
+            self.intrinsic.load_state_dict(state["intrinsic"])
+        if self.intrinsic_norm is not None and state.get("intrinsic_norm") is not None:
+            self.intrinsic_norm.load_state_dict(state["intrinsic_norm"])
         c = state["counters"]
         self.global_step = int(c["global_step"])
         self.episodes = int(c["episodes"])
@@ -307,11 +351,14 @@ def create(
     num_envs: int | None = None,
     quiet: bool = False,
     overwrite: bool = False,
+    intrinsic: str | dict[str, Any] | None = None,
 ) -> Agent:
     """A new agent in a new run directory (default ``runs/<algo>-<env>-s<seed>-<time>``).
 
     ``config`` is a YAML path, a preset name, a dict or a RunConfig; ``overrides`` are ``a.b=value``
     strings or a nested dict. ``seed`` and ``device`` default to the config's (0 and auto).
+    ``intrinsic`` picks the intrinsic-motivation method: a name (``"rnd"``) or an ``intrinsic``
+    section (``{"name": "curiosity", "coef": 0.1}``); ``overrides`` still apply after it.
     """
     cfg = build_config(
         algo,
@@ -323,6 +370,7 @@ def create(
         num_envs=num_envs,
         device=device,
         quiet=quiet,
+        intrinsic=intrinsic,
     )
     path = (
         Path(run_dir) if run_dir is not None else default_run_dir(cfg.algo.name, cfg.env.id, cfg.train.seed)

@@ -45,6 +45,11 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--checkpoint-every", type=int, metavar="STEPS", help="autosave every STEPS env steps")
     t.add_argument("--keep-checkpoints", type=int, metavar="K", help="periodic checkpoints kept (default 3)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.add_argument(
+        "--im",
+        metavar="NAME",
+        help="intrinsic-motivation method (curiosity, empowerment, rnd; see `rlstudy list`)",
+    )
 
     r = sub.add_parser("resume", help="continue a run from its newest complete checkpoint")
     r.add_argument("run_dir")
@@ -166,6 +171,7 @@ def _train(args: argparse.Namespace) -> int:
         num_envs=args.num_envs,
         quiet=args.quiet,
         overwrite=args.overwrite,
+        intrinsic=args.im,
     )
     return _run(agent, None)
 

@@ -65,9 +65,8 @@ def a2c_loss(
     network at ``rollout.obs`` / ``rollout.actions``; steps with ``rollout.valid`` False count nowhere.
     The total is loss_policy + vf_coef * loss_value + ent_coef * loss_entropy."""
     valid = rollout.valid
-    rewards = rollout.rewards + rollout.intrinsic
     adv, ret = gae(
-        rewards,
+        rollout.rewards,
         rollout.values,
         rollout.next_values,
         rollout.terminated,

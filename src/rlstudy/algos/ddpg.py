@@ -112,8 +112,7 @@ class DDPG(Algorithm):
     def critic_terms(self, batch: Transitions) -> dict[str, torch.Tensor]:
         with torch.no_grad():
             next_q = self.critic_target(batch.next_obs, self.actor_target(batch.next_obs))
-            rewards = batch.rewards + batch.intrinsic
-            target = rewards + batch.discount(self.cfg.gamma) * (1.0 - batch.terminated) * next_q
+            target = batch.rewards + batch.discount(self.cfg.gamma) * (1.0 - batch.terminated) * next_q
         return ddpg_critic_loss(self.critic(batch.obs, batch.actions), target)
 
     def actor_terms(self, batch: Transitions) -> dict[str, torch.Tensor]:

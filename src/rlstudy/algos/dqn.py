@@ -240,8 +240,7 @@ class DQN(Algorithm):
                 next_v = next_q.gather(-1, best).squeeze(-1)
             else:
                 next_v = next_q.max(-1).values
-            rewards = batch.rewards + batch.intrinsic
-            target = rewards + batch.discount(cfg.gamma) * (1.0 - batch.terminated) * next_v
+            target = batch.rewards + batch.discount(cfg.gamma) * (1.0 - batch.terminated) * next_v
         q_taken = self.q(batch.obs).gather(-1, batch.actions.long().view(-1, 1)).squeeze(-1)
         terms = dqn_loss(q_taken, target, cfg.loss, batch.weights)
         if cfg.prioritized:

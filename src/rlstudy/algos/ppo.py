@@ -105,9 +105,8 @@ class PPO(Algorithm):
         cfg = self.cfg
         lr, clip = self.scheduled(cfg.lr), self.scheduled(cfg.clip)
         self.set_lr(self.optimizer, lr)
-        rewards = rollout.rewards + rollout.intrinsic
         adv, ret = gae(
-            rewards,
+            rollout.rewards,
             rollout.values,
             rollout.next_values,
             rollout.terminated,

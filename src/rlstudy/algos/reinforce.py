@@ -87,9 +87,8 @@ def reinforce_loss(
     network at ``rollout.obs`` / ``rollout.actions``; steps with ``rollout.valid`` False count nowhere.
     The total is loss_policy + vf_coef * loss_value + ent_coef * loss_entropy."""
     valid = rollout.valid
-    rewards = rollout.rewards + rollout.intrinsic
     tail = rollout.next_values if cfg.baseline else None  # bootstrap cut episodes only with a baseline
-    ret = discounted(rewards, rollout.terminated, rollout.truncated, cfg.gamma, next_values=tail)
+    ret = discounted(rollout.rewards, rollout.terminated, rollout.truncated, cfg.gamma, next_values=tail)
     weight = ret - rollout.values if cfg.baseline else ret  # G_t - b(s_t), b from the acting network
     if cfg.normalize_returns:
         weight = masked_standardize(weight, valid)

@@ -139,8 +139,7 @@ class SAC(Algorithm):
             next_actions, next_logp = self.actor.sample(batch.next_obs)
             q1_next, q2_next = self.critic_target(batch.next_obs, next_actions)
             next_v = torch.min(q1_next, q2_next) - alpha * next_logp
-            rewards = batch.rewards + batch.intrinsic
-            target = rewards + batch.discount(self.cfg.gamma) * (1.0 - batch.terminated) * next_v
+            target = batch.rewards + batch.discount(self.cfg.gamma) * (1.0 - batch.terminated) * next_v
         q1, q2 = self.critic(batch.obs, batch.actions)
         return sac_critic_loss(q1, q2, target)
 

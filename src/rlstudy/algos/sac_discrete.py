@@ -146,8 +146,7 @@ class SACDiscrete(Algorithm):
             logp_next = torch.log_softmax(self.policy(batch.next_obs), dim=-1)
             q_next = torch.min(self.q1_target(batch.next_obs), self.q2_target(batch.next_obs))
             v_next = (logp_next.exp() * (q_next - alpha * logp_next)).sum(-1)
-            rewards = batch.rewards + batch.intrinsic
-            target = rewards + batch.discount(self.cfg.gamma) * (1.0 - batch.terminated) * v_next
+            target = batch.rewards + batch.discount(self.cfg.gamma) * (1.0 - batch.terminated) * v_next
         taken = batch.actions.long().view(-1, 1)
         q1 = self.q1(batch.obs).gather(-1, taken).squeeze(-1)
         q2 = self.q2(batch.obs).gather(-1, taken).squeeze(-1)

@@ -90,8 +90,7 @@ class TD3(Algorithm):
             )
             next_actions = (mu_next + eps * scale).clamp(self.act_low, self.act_high)
             q1_next, q2_next = self.critic_target(batch.next_obs, next_actions)
-            rewards = batch.rewards + batch.intrinsic
-            target = rewards + batch.discount(cfg.gamma) * (1.0 - batch.terminated) * torch.min(
+            target = batch.rewards + batch.discount(cfg.gamma) * (1.0 - batch.terminated) * torch.min(
                 q1_next, q2_next
             )
         q1, q2 = self.critic(batch.obs, batch.actions)

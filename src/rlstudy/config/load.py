@@ -17,7 +17,9 @@ from rlstudy.config.defaults import builtin_defaults
 from rlstudy.config.schema import SECTIONS, RunConfig
 from rlstudy.errors import ConfigError, did_you_mean
 
-TOP_KEYS = ("algo", "env", "train", "log", "checkpoint", "intrinsic", "by_algo")
+TOP_KEYS = ("algo", "env", "train", "log", "checkpoint", "intrinsic", "by_algo", "by_intrinsic")
+SECTION_KEYS = TOP_KEYS[:-2]
+"""The sections of a resolved config; ``by_algo`` / ``by_intrinsic`` only live in files and presets."""
 
 
 def presets() -> list[str]:
@@ -121,12 +123,13 @@ def _format_error(err: ValidationError, prefix: str) -> str:
 def validate(data: dict[str, Any]) -> RunConfig:
     """Validate a fully merged dict into a RunConfig (the algorithm section chosen by algo.name)."""
     from rlstudy.algos import ALGORITHMS
+    from rlstudy.intrinsic import parse_intrinsic
 
     for key in data:
-        if key not in TOP_KEYS or key == "by_algo":
+        if key not in SECTION_KEYS:
             raise ConfigError(
-                f"unknown config key {key}{did_you_mean(str(key), TOP_KEYS[:-1])}; "
-                f"valid sections: {', '.join(TOP_KEYS[:-1])}"
+                f"unknown config key {key}{did_you_mean(str(key), SECTION_KEYS)}; "
+                f"valid sections: {', '.join(SECTION_KEYS)}"
             )
     algo = dict(data.get("algo") or {})
     name = algo.get("name")
@@ -144,11 +147,38 @@ def validate(data: dict[str, Any]) -> RunConfig:
         algo_cfg = algo_cls.model_validate(algo)
     except ValidationError as e:
         raise ConfigError(_format_error(e, "algo")) from None
-    rest = {k: v for k, v in data.items() if k != "algo"}
+    raw_im = data.get("intrinsic")
+    if raw_im is not None and not isinstance(raw_im, dict):
+        raise ConfigError("intrinsic must be a mapping such as {name: rnd}, or set --im NAME")
+    im_cfg = parse_intrinsic(raw_im)
+    check_pairing(ALGORITHMS[name].on_policy, algo_cfg, im_cfg)
+    rest = {k: v for k, v in data.items() if k not in ("algo", "intrinsic")}
     try:
-        return RunConfig.model_validate({**rest, "algo": algo_cfg})
+        return RunConfig.model_validate({**rest, "algo": algo_cfg, "intrinsic": im_cfg})
     except ValidationError as e:
         raise ConfigError(_format_error(e, "")) from None
+
+
+def check_pairing(on_policy: bool, algo: Any, im: Any) -> None:
+    """Refuse learner x intrinsic-method settings the trainer cannot do right (one line each).
+
+    On-policy learners have one value head, so they learn the combined reward with episodic returns
+    (``intrinsic.episodic: true``, as the thesis); RND's non-episodic intrinsic return needs a second
+    value head, which they do not have yet. n-step targets are summed when stored (``data/nstep.py``),
+    so an intrinsic reward computed at sample time cannot enter them: IM needs ``algo.n_step: 1``.
+    """
+    if im.name == "none":
+        return
+    if on_policy and not im.episodic:
+        raise ConfigError(
+            f"intrinsic.episodic=false needs a second value head for the intrinsic return, which "
+            f"{algo.name} does not have; set intrinsic.episodic=true (one value head learns the combined reward)"
+        )
+    if getattr(algo, "n_step", 1) > 1:
+        raise ConfigError(
+            f"algo.n_step={algo.n_step} with intrinsic.name={im.name}: n-step sums are built when transitions "
+            "are stored, before the intrinsic reward is known at sample time; set algo.n_step=1"
+        )
 
 
 def _select_algo(data: dict[str, Any], algo: str | None) -> dict[str, Any]:
@@ -163,6 +193,45 @@ def _select_algo(data: dict[str, Any], algo: str | None) -> dict[str, Any]:
     return data
 
 
+def _select_intrinsic(data: dict[str, Any], method: str) -> dict[str, Any]:
+    """Fold a file's ``by_intrinsic.<method>`` section (presets carry values per IM method) into it."""
+    data = dict(data)
+    by_im = data.pop("by_intrinsic", None) or {}
+    if not isinstance(by_im, dict):
+        raise ConfigError("by_intrinsic must map intrinsic method names to config sections")
+    if method in by_im:
+        data = merge_layer(data, by_im[method])
+    return data
+
+
+def _im_name(layer: dict[str, Any]) -> str | None:
+    im = layer.get("intrinsic")
+    return str(im["name"]) if isinstance(im, dict) and "name" in im else None
+
+
+def merge_layer(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``deep_merge``, except that a layer naming another intrinsic method starts that method's
+    section afresh: of the earlier section it keeps only the keys the new method also has and whose
+    values differ from the old method's defaults (values somebody set, such as ``coef``), so a fully
+    resolved config of one method (a saved config.yaml) never leaks its defaults into another."""
+    new, old = _im_name(over), _im_name(base) or "none"
+    if new is not None and new != old and isinstance(base.get("intrinsic"), dict):
+        from rlstudy.intrinsic import INTRINSIC
+
+        if new in INTRINSIC:
+            new_fields = INTRINSIC[new][0].model_fields
+            old_fields = INTRINSIC[old][0].model_fields if old in INTRINSIC else {}
+            kept = {}
+            for k, v in base["intrinsic"].items():
+                if k == "name" or k not in new_fields:
+                    continue
+                if k in old_fields and v == old_fields[k].get_default(call_default_factory=True):
+                    continue
+                kept[k] = v
+            base = {**base, "intrinsic": kept}
+    return deep_merge(base, over)
+
+
 def build_config(
     algo: str | None = None,
     env_id: str | None = None,
@@ -170,7 +239,9 @@ def build_config(
     overrides: list[str] | dict[str, Any] | None = None,
     **flags: Any,
 ) -> RunConfig:
-    """Resolve the full config. ``flags`` are the CLI's shorthands: total_steps, seed, num_envs, device, quiet."""
+    """Resolve the full config. ``flags`` are the CLI's shorthands: total_steps, seed, num_envs, device,
+    quiet, and intrinsic (a method name or an ``intrinsic`` mapping, applied before ``overrides``).
+    A file's ``by_intrinsic.<method>`` folds in for the method the layers end up naming."""
     if isinstance(config, RunConfig):
         file_data: dict[str, Any] = config.model_dump(mode="json")
     elif isinstance(config, dict):
@@ -180,6 +251,17 @@ def build_config(
     else:
         file_data = {}
     file_data = _select_algo(file_data, algo)
+    override_layers = (
+        [overrides] if isinstance(overrides, dict) else [parse_override(o) for o in overrides or []]
+    )
+    im_flag = flags.get("intrinsic")
+    im_layer: dict[str, Any] = {}
+    if isinstance(im_flag, str):
+        im_layer = {"intrinsic": {"name": im_flag}}
+    elif isinstance(im_flag, dict):
+        im_layer = {"intrinsic": copy.deepcopy(im_flag)}
+    elif im_flag is not None:
+        raise ConfigError(f"intrinsic must be a method name or a mapping, got {im_flag!r}")
     name = algo or (file_data.get("algo") or {}).get("name")
     env = env_id or (file_data.get("env") or {}).get("id")
     if name is None:
@@ -189,10 +271,15 @@ def build_config(
     from rlstudy.envs.factory import check_env_id
 
     check_env_id(str(env))
+    layers = [*builtin_defaults(str(name), str(env)), file_data, im_layer, *override_layers]
+    method = "none"
+    for layer in layers:
+        method = _im_name(layer) or method
+    file_data = _select_intrinsic(file_data, method)
     merged: dict[str, Any] = {}
     for layer in builtin_defaults(str(name), str(env)):
-        merged = deep_merge(merged, layer)
-    merged = deep_merge(merged, file_data)
+        merged = merge_layer(merged, layer)
+    merged = merge_layer(merged, file_data)
     flag_data: dict[str, Any] = {"algo": {"name": name}, "env": {"id": env}}
     for key, section, field in (
         ("total_steps", "train", "total_steps"),
@@ -205,11 +292,8 @@ def build_config(
     if flags.get("quiet"):
         flag_data.setdefault("train", {})["progress"] = False
     merged = deep_merge(merged, flag_data)
-    if isinstance(overrides, dict):
-        merged = deep_merge(merged, overrides)
-    else:
-        for item in overrides or []:
-            merged = deep_merge(merged, parse_override(item))
+    for layer in (im_layer, *override_layers):
+        merged = merge_layer(merged, layer)
     return validate(merged)
 
 

@@ -2,7 +2,8 @@
 
 Every section forbids unknown keys; each field carries one docstring. YAML only stores these models.
 The algorithm section is the config class of the chosen algorithm (``algos/<name>.py``), chosen by
-its ``name`` field; ``config/load.py`` does that dispatch.
+its ``name`` field; ``config/load.py`` does that dispatch. The ``intrinsic`` section is likewise one
+method's config (``intrinsic/<method>.py``), a union discriminated by ``name``.
 """
 
 from __future__ import annotations
@@ -257,26 +258,10 @@ class CheckpointConfig(Strict):
     """Also keep the checkpoint with the best periodic evaluation as checkpoints/best."""
 
 
-class IntrinsicConfig(Strict):
-    name: str = "none"
-    """Intrinsic-motivation method added to the extrinsic reward (``rlstudy list`` shows the choices)."""
-    coef: float = Field(0.01, ge=0.0)
-    """Weight of the intrinsic reward: r = r_ext + coef * r_int."""
-    normalize: bool = True
-    """Divide the intrinsic reward by a running std before combining."""
-
-    @field_validator("name")
-    @classmethod
-    def _known(cls, v: str) -> str:
-        from rlstudy.intrinsic import INTRINSIC
-
-        if v not in INTRINSIC:
-            from rlstudy.errors import did_you_mean
-
-            raise ValueError(
-                f"unknown intrinsic method {v!r}{did_you_mean(v, INTRINSIC)}; available: {', '.join(INTRINSIC)}"
-            )
-        return v
+# The intrinsic methods' configs subclass Strict (above), so they are imported once it exists; rlstudy's
+# package import always reaches this module before rlstudy.intrinsic.
+from rlstudy.intrinsic import IntrinsicSection  # noqa: E402
+from rlstudy.intrinsic.base import NoIntrinsicConfig  # noqa: E402
 
 
 class RunConfig(Strict):
@@ -290,8 +275,9 @@ class RunConfig(Strict):
     """Logging."""
     checkpoint: CheckpointConfig = Field(default_factory=lambda: CheckpointConfig())
     """Checkpointing."""
-    intrinsic: IntrinsicConfig = Field(default_factory=lambda: IntrinsicConfig())
-    """Intrinsic motivation."""
+    intrinsic: IntrinsicSection = Field(default_factory=lambda: NoIntrinsicConfig())
+    """Intrinsic motivation: one method's section, chosen by ``intrinsic.name`` (``config/load.py``
+    validates it with ``parse_intrinsic``)."""
 
 
 SECTIONS: dict[str, type[Strict]] = {
@@ -299,5 +285,5 @@ SECTIONS: dict[str, type[Strict]] = {
     "train": TrainConfig,
     "log": LogConfig,
     "checkpoint": CheckpointConfig,
-    "intrinsic": IntrinsicConfig,
 }
+"""Sections with one fixed model; ``algo`` and ``intrinsic`` are chosen by their ``name``."""

@@ -155,7 +155,6 @@ class FrameReplay:
             next_obs=torch.from_numpy(nxt).to(dev),
             terminated=torch.from_numpy(self.terminated[idx].astype(np.float32)).to(dev),
             truncated=torch.from_numpy(self.truncated[idx].astype(np.float32)).to(dev),
-            intrinsic=torch.zeros(len(idx), device=dev),
             indices=torch.from_numpy(idx),
         )
 

@@ -17,7 +17,11 @@ from rlstudy.errors import RLStudyError
 @dataclass
 class Transitions:
     """A sampled batch: obs (B, *obs), actions (B, *act), rewards (B,), next_obs (B, *obs),
-    terminated (B,) float (1 where s' is terminal), truncated (B,) float, intrinsic (B,).
+    terminated (B,) float (1 where s' is terminal), truncated (B,) float.
+
+    ``rewards`` is the extrinsic reward as stored until the trainer hands the batch on: with intrinsic
+    motivation it then holds the combined reward the learner learns from, and ``intrinsic`` (B,) the
+    raw intrinsic reward computed at sampling (``train/intrinsic.py``); without, ``intrinsic`` is None.
 
     ``horizon`` (B,): steps between obs and next_obs (1, or m <= n for n-step returns, where
     ``rewards`` is then the discounted sum of m rewards); the bootstrap is gamma**horizon * V(next_obs).
@@ -31,7 +35,7 @@ class Transitions:
     next_obs: torch.Tensor
     terminated: torch.Tensor
     truncated: torch.Tensor
-    intrinsic: torch.Tensor
+    intrinsic: torch.Tensor | None = None
     horizon: torch.Tensor | None = None
     weights: torch.Tensor | None = None
     indices: torch.Tensor | None = None
@@ -128,7 +132,6 @@ class ReplayBuffer:
             next_obs=self.next_obs[idx],
             terminated=self.terminated[idx],
             truncated=self.truncated[idx],
-            intrinsic=torch.zeros(idx.shape[0], device=self.device),
             horizon=self.horizon[idx],
             indices=idx,
         )

@@ -11,11 +11,20 @@ import torch
 class Rollout:
     """One on-policy batch, time-major.
 
-    obs (T, N, *obs), actions (T, N, *act), logp/values/rewards (T, N), terminated/truncated (T, N) bool,
+    obs (T, N, *obs), actions (T, N, *act), logp/values (T, N), terminated/truncated (T, N) bool,
     valid (T, N) bool: False for the step a vector env spends resetting after an episode ended
     (Gymnasium's next-step autoreset): that step's action was ignored and it joins two episodes, so no
     loss may use it. ``next_values[t]`` = V(s_{t+1}) for every step (filled by ``finish``).
-    ``intrinsic`` (T, N) stays separate from the extrinsic ``rewards`` until the trainer combines them.
+
+    ``next_obs`` (T, N, *obs) is a view of the same storage shifted by one step (with next-step
+    autoreset, obs[t + 1] is the observation step t led to), so it costs one extra row, not a copy;
+    the trainer writes the observation after the last step into ``next_obs[-1]``. ``raw_obs`` /
+    ``raw_next_obs`` are the same before the learner's observation normaliser, kept only when one runs
+    and an intrinsic module needs them (else None: they equal obs / next_obs).
+
+    Rewards: ``extrinsic`` (T, N) is the training reward the envs gave, ``intrinsic`` (T, N) the raw
+    intrinsic reward (0 without intrinsic motivation); ``rewards`` (T, N) is what the learner learns
+    from, which the trainer fills by combining the two (``train/intrinsic.py``) before the update.
     """
 
     obs: torch.Tensor
@@ -23,12 +32,15 @@ class Rollout:
     logp: torch.Tensor
     values: torch.Tensor
     rewards: torch.Tensor
+    extrinsic: torch.Tensor
     intrinsic: torch.Tensor
     terminated: torch.Tensor
     truncated: torch.Tensor
     valid: torch.Tensor
     next_values: torch.Tensor
-    last_obs: torch.Tensor
+    next_obs: torch.Tensor
+    raw_obs: torch.Tensor | None = None
+    raw_next_obs: torch.Tensor | None = None
 
     @classmethod
     def allocate(
@@ -40,22 +52,30 @@ class Rollout:
         act_shape: tuple[int, ...],
         act_dtype: torch.dtype,
         device: torch.device,
+        raw: bool = False,
     ) -> Rollout:
+        """``raw``: also keep observations before the normaliser (``raw_obs`` / ``raw_next_obs``)."""
+
         def z(*shape: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
             return torch.zeros(shape, dtype=dtype, device=device)
 
+        frames = z(T + 1, N, *obs_shape, dtype=obs_dtype)  # obs = frames[:T], next_obs = frames[1:]
+        raw_frames = z(T + 1, N, *obs_shape, dtype=obs_dtype) if raw else None
         return cls(
-            obs=z(T, N, *obs_shape, dtype=obs_dtype),
+            obs=frames[:T],
             actions=z(T, N, *act_shape, dtype=act_dtype),
             logp=z(T, N),
             values=z(T, N),
             rewards=z(T, N),
+            extrinsic=z(T, N),
             intrinsic=z(T, N),
             terminated=z(T, N, dtype=torch.bool),
             truncated=z(T, N, dtype=torch.bool),
             valid=z(T, N, dtype=torch.bool),
             next_values=z(T, N),
-            last_obs=z(N, *obs_shape, dtype=obs_dtype),
+            next_obs=frames[1:],
+            raw_obs=None if raw_frames is None else raw_frames[:T],
+            raw_next_obs=None if raw_frames is None else raw_frames[1:],
         )
 
     @property

@@ -126,6 +126,8 @@ class RunLogger:
         if self.tb is not None:
             self.tb.add_scalar("episode/return", row["return"], row["global_step"])
             self.tb.add_scalar("episode/length", row["length"], row["global_step"])
+            if "intrinsic_return" in row:
+                self.tb.add_scalar("episode/intrinsic_return", row["intrinsic_return"], row["global_step"])
 
     def update(self, row: dict[str, Any]) -> None:
         self.updates.write(row)

@@ -1,9 +1,12 @@
 """The trainer: the only training loop, for on- and off-policy algorithms alike.
 
 The story, per iteration:
-  on-policy:  collect T steps x N envs -> add intrinsic reward -> update (returns inside) -> log
-  off-policy: step N envs -> store -> every train_freq steps after warm-up, `gradient_steps` updates
-then, for both: periodic evaluation, periodic checkpoint, progress display.
+  on-policy:  collect T steps x N envs -> intrinsic reward, combined rewards, IM update ->
+              update (returns inside) -> log
+  off-policy: step N envs -> store -> every train_freq steps after warm-up, `gradient_steps` times:
+              sample -> intrinsic reward, combined rewards, IM update -> update
+then, for both: periodic evaluation, periodic checkpoint, progress display. The intrinsic stage
+(``train/intrinsic.py``) is where extrinsic and intrinsic rewards meet; learners only read ``rewards``.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from rlstudy.io.logging import RunLogger, truncate_logs
 from rlstudy.nets.heads import is_image_space
 from rlstudy.seeding import set_rng_state
 from rlstudy.train.collect import Collector, Step
+from rlstudy.train.intrinsic import IntrinsicStage
 from rlstudy.train.progress import ProgressDisplay
 
 if TYPE_CHECKING:
@@ -102,7 +106,16 @@ class Trainer:
         if resume is not None:
             truncate_logs(agent.run_dir, agent.global_step)
         purge = agent.global_step + 1 if resume is not None else None
-        extra = ("rooms",) if "MontezumaRevenge" in cfg.env.id else ()
+        extra: tuple[str, ...] = ("rooms",) if "MontezumaRevenge" in cfg.env.id else ()
+        self.im: IntrinsicStage | None = None
+        if agent.intrinsic is not None:
+            self.im = IntrinsicStage(
+                agent.intrinsic, cfg.intrinsic, agent.intrinsic_norm, agent.envs.num_envs
+            )
+            extra = (*extra, "intrinsic_return")
+        self.pending: list[tuple[int, int, dict[str, Any]]] = []
+        """On-policy with IM: (t, env, row) of episodes that ended in this rollout, written once the
+        rollout's intrinsic rewards (and so their intrinsic_return) are known."""
         self.logger = RunLogger(agent.run_dir, cfg.log.tensorboard, purge_step=purge, episode_extra=extra)
         self.recent: deque[float] = deque(maxlen=cfg.log.return_window)
         space = agent.envs.single_observation_space
@@ -121,6 +134,7 @@ class Trainer:
                 act_shape,
                 act_dtype,
                 agent.device,
+                raw=agent.obs_norm is not None and agent.intrinsic is not None,
             )
         else:
             assert isinstance(cfg.algo, OffPolicyConfig)
@@ -151,6 +165,7 @@ class Trainer:
             "recent": list(self.recent),
             "nstep": None if self.algo.on_policy or self.nstep is None else self.nstep.state_dict(),
             "action_counts": self.action_counts.clone(),
+            "intrinsic": None if self.im is None else self.im.state_dict(),
         }
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -179,6 +194,8 @@ class Trainer:
                 self.action_counts.copy_(state["action_counts"])
             if state.get("nstep") is not None and self.nstep is not None:
                 self.nstep.load_state_dict(state["nstep"])
+            if state.get("intrinsic") is not None and self.im is not None:
+                self.im.load_state_dict(state["intrinsic"])
         set_rng_state(resume["rng"])
 
     # --- the loop ------------------------------------------------------------------------------
@@ -233,19 +250,35 @@ class Trainer:
         for t in range(r.T):
             s = self.collector.step(self.algo.act)
             r.obs[t] = s.obs
+            if r.raw_obs is not None:
+                assert s.raw_obs is not None
+                r.raw_obs[t] = s.raw_obs
             r.actions[t] = s.actions
             r.logp[t] = s.extras["logp"]
             r.values[t] = s.extras["value"]
-            r.rewards[t] = s.rewards
+            r.extrinsic[t] = s.rewards
             r.terminated[t] = s.terminated
             r.truncated[t] = s.truncated
             r.valid[t] = s.valid
-            self.count(s)
+            self.count(s, t=t)
+        r.next_obs[-1] = self.collector.obs
+        if r.raw_next_obs is not None:
+            r.raw_next_obs[-1] = self.collector.raw_obs
         if self.action_counts.numel():
             self.action_counts += torch.bincount(r.actions[r.valid], minlength=self.action_counts.numel())
         r.finish(self.algo.value(self.collector.obs))  # type: ignore[attr-defined]
-        r.intrinsic.zero_()  # intrinsic methods write coef * r_int here (their own issue)
-        self.log_update(self.algo.update(r))
+        im_terms: dict[str, float] = {}
+        if self.im is None:
+            r.rewards.copy_(r.extrinsic)
+        else:
+            im_terms = self.im.rollout(r, self.algo.progress_remaining)
+            ends = [(t, env) for t, env, _ in self.pending]
+            for (_, _, row), ret in zip(
+                self.pending, self.im.episode_returns(r.intrinsic, ends), strict=True
+            ):
+                self.logger.episode({**row, "intrinsic_return": ret})
+            self.pending.clear()
+        self.log_update({**self.algo.update(r), **im_terms})
 
     def off_policy_step(self) -> None:
         agent, cfg = self.agent, self.off_cfg
@@ -253,6 +286,7 @@ class Trainer:
         policy = self.random_policy if warm else self.algo.act
         before = agent.global_step
         s = self.collector.step(policy)
+        r_int = None if self.im is None else self.im.observe(s)
         # the replay stores values before the running normalisers; sampling normalises them with the
         # statistics of the moment (``normalized``), so old entries never carry old statistics
         obs, nxt, rew = s.raw_obs, s.raw_next_obs, s.raw_rewards
@@ -269,7 +303,7 @@ class Trainer:
         else:
             v = s.valid
             self.replay.add(obs[v], s.actions[v], rew[v], nxt[v], s.terminated[v], s.truncated[v])
-        self.count(s)
+        self.count(s, intrinsic=r_int)
         if self.action_counts.numel():
             acts = s.actions if s.all_valid else s.actions[s.valid]
             self.action_counts += torch.bincount(acts.long(), minlength=self.action_counts.numel())
@@ -283,8 +317,19 @@ class Trainer:
                 frac = min(agent.global_step / max(self.cfg.train.total_steps, 1), 1.0)
                 per.beta = self.replay_beta0 + (1.0 - self.replay_beta0) * frac
             for _ in range(n_updates):
-                batch = self.normalized(self.replay.sample(cfg.batch_size))
-                for k, x in self.algo.update(batch).items():
+                batch = self.replay.sample(cfg.batch_size)
+                raw_obs, raw_next = batch.obs, batch.next_obs  # the replay holds raw observations
+                batch = self.normalized(batch)
+                im_terms: dict[str, float] = {}
+                if self.im is not None:
+                    keep_raw = agent.obs_norm is not None
+                    im_terms = self.im.sampled(
+                        batch,
+                        raw_obs if keep_raw else None,
+                        raw_next if keep_raw else None,
+                        self.algo.progress_remaining,
+                    )
+                for k, x in {**self.algo.update(batch), **im_terms}.items():
                     sums[k] = sums.get(k, 0.0) + x
                 if per is not None and batch.new_priorities is not None and batch.indices is not None:
                     per.update_priorities(batch.indices, batch.new_priorities)
@@ -310,23 +355,35 @@ class Trainer:
             return self.agent.train_seconds
         return self.agent.train_seconds + (time.perf_counter() - self._clock)
 
-    def count(self, s: Step) -> None:
+    def count(self, s: Step, t: int | None = None, intrinsic: torch.Tensor | None = None) -> None:
+        """Advance the counters over one vector step and log the episodes it ended. With IM, an
+        episode's intrinsic_return comes from ``intrinsic`` (N,) (off-policy: this step's rewards),
+        or, on-policy (``t`` = the step's row in the rollout), once the rollout's are known."""
         agent = self.agent
         agent.global_step += self.collector.n
-        for ep in s.episodes:
+        sums = None
+        if self.im is not None and intrinsic is not None and s.episodes:
+            sums = self.im.episode_returns(intrinsic[None], [(0, ep.env) for ep in s.episodes])
+        elif self.im is not None and intrinsic is not None:
+            self.im.episode_returns(intrinsic[None], [])
+        for k, ep in enumerate(s.episodes):
             agent.episodes += 1
             self.recent.append(ep.ret)
-            self.logger.episode(
-                {
-                    "global_step": agent.global_step,
-                    "episode": agent.episodes,
-                    "env": ep.env,
-                    "wall_time_s": round(self.wall_time(), 4),
-                    "return": ep.ret,
-                    "length": ep.length,
-                    **({"rooms": ep.rooms} if ep.rooms is not None else {}),
-                }
-            )
+            row = {
+                "global_step": agent.global_step,
+                "episode": agent.episodes,
+                "env": ep.env,
+                "wall_time_s": round(self.wall_time(), 4),
+                "return": ep.ret,
+                "length": ep.length,
+                **({"rooms": ep.rooms} if ep.rooms is not None else {}),
+            }
+            if sums is not None:
+                row["intrinsic_return"] = sums[k]
+            if self.im is not None and t is not None:
+                self.pending.append((t, ep.env, row))
+            else:
+                self.logger.episode(row)
         self.algo.set_progress(agent.global_step, agent.episodes)
 
     def log_update(self, terms: dict[str, float]) -> None:

@@ -1,9 +1,9 @@
 # The thesis study (Partridge, MSc thesis, Bath; its Table 3.2): DQN and PPO on ALE Space Invaders,
 # Q*bert and Montezuma's Revenge, 84x84 greyscale frames stacked 4, the thesis CNN (dense 3136-256-128).
 # Use: rlstudy train dqn ALE/SpaceInvaders-v5 --config thesis
-# Intrinsic-motivation values of the thesis, for when those methods land (their own issue):
-#   curiosity beta 0.2, lambda 0.1, eta 1; empowerment softplus beta 1, weight 0.01
-#   (Table 3.2 prints the empowerment weight as "00.1"; the thesis code's YAML says 0.01).
+# Intrinsic motivation: pick the method with --im curiosity / --im empowerment; by_intrinsic below
+# carries the thesis's values per method (Table 3.2 prints the empowerment weight as "00.1"; the
+# thesis code's YAML says 0.01).
 algo:
   gamma: 0.99
   max_grad_norm: 0.5
@@ -43,3 +43,15 @@ by_algo:
       vf_coef: 0.5
     env:
       num_envs: 4
+by_intrinsic:
+  curiosity:
+    intrinsic:
+      beta: 0.2
+      lam: 0.1
+      eta: 1.0
+      cnn: thesis
+  empowerment:
+    intrinsic:
+      softplus_beta: 1.0
+      weight: 0.01
+      cnn: thesis

@@ -1,0 +1,143 @@
+"""The trainer's intrinsic-motivation stage: every rollout or sampled batch passes through it.
+
+The stage asks the IM module for the intrinsic reward of each transition, combines it with the
+extrinsic reward (``combined_rewards``, the one place rewards are combined), lets the module learn
+from the same batch, and hands the batch on: the learner then reads ``rewards`` and never knows IM
+exists (ARCHITECTURE.md, Trainer).
+
+  on-policy   after a rollout is collected: r_int (T, N) for every step, the per-env normaliser
+              advanced along time over it, rewards = r_ext + coef(t) * r_int / scale, one module
+              update on the rollout; then the learner's update.
+  off-policy  at every vector step r_int (N,) of the collected step, for logging (intrinsic_return)
+              and to advance the same normaliser along time; at every sampled batch r_int (B,)
+              afresh from the module as it is now (never stale), combined with the scale of that
+              moment, then one module update on the batch; then the learner's update.
+
+Intrinsic rewards are computed before the module learns from the batch they belong to.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+
+from rlstudy.algos.base import NonFiniteError
+from rlstudy.config.schema import schedule_at
+from rlstudy.data.replay import Transitions
+from rlstudy.data.rollout import Rollout
+from rlstudy.intrinsic import IMBatch, IntrinsicReturnNormalizer, IntrinsicReward, combine_rewards
+from rlstudy.intrinsic.base import IntrinsicMethodConfig
+from rlstudy.train.collect import Step
+
+
+def combined_rewards(
+    r_ext: torch.Tensor, r_int: torch.Tensor, coef: float, scale: float | torch.Tensor
+) -> torch.Tensor:
+    """What the learner learns from: r = r_ext + coef * r_int / scale (``combine_rewards``); the
+    trainer calls nothing else to mix extrinsic and intrinsic rewards."""
+    return combine_rewards(r_ext, r_int, coef, scale)
+
+
+class IntrinsicStage:
+    """An IM module, its optional return normaliser and the per-env sums of intrinsic reward over
+    the episodes in flight (logged as ``intrinsic_return``, the unweighted raw sum)."""
+
+    def __init__(
+        self,
+        module: IntrinsicReward,
+        cfg: IntrinsicMethodConfig,
+        norm: IntrinsicReturnNormalizer | None,
+        num_envs: int,
+    ) -> None:
+        self.module, self.cfg, self.norm = module, cfg, norm
+        self.episode_sum = np.zeros(num_envs, dtype=np.float64)
+
+    def coef(self, progress_remaining: float) -> float:
+        return schedule_at(self.cfg.coef, progress_remaining)
+
+    def scale(self) -> float | torch.Tensor:
+        return 1.0 if self.norm is None else self.norm.scale()
+
+    # --- on-policy -------------------------------------------------------------------------------
+    def rollout(self, r: Rollout, progress_remaining: float) -> dict[str, float]:
+        """Fill ``r.intrinsic`` and the combined ``r.rewards``, then train the module on the rollout."""
+        batch = IMBatch(r.obs, r.actions, r.next_obs, r.raw_obs, r.raw_next_obs, r.valid)
+        r_int = self.module.reward(batch)
+        r.intrinsic.copy_(r_int)
+        if self.norm is not None:
+            self.norm.update(r_int, r.terminated | r.truncated, r.valid)
+        coef, scale = self.coef(progress_remaining), self.scale()
+        r.rewards.copy_(combined_rewards(r.extrinsic, r_int, coef, scale))
+        terms = self.module.update(batch)
+        return self._terms(terms, r_int[r.valid], scale)
+
+    def episode_returns(self, r_int: torch.Tensor, ends: list[tuple[int, int]]) -> list[float]:
+        """Sums of raw intrinsic reward of the episodes ending at (t, env) in a (T, N) block, in the
+        order given; sums of episodes still running carry over to the next block."""
+        values = r_int.double().cpu().numpy()
+        by_t: dict[int, list[tuple[int, int]]] = {}
+        for k, (t, env) in enumerate(ends):
+            by_t.setdefault(t, []).append((k, env))
+        out = [0.0] * len(ends)
+        start = 0
+        for t in sorted(by_t):
+            self.episode_sum += values[start : t + 1].sum(0)
+            start = t + 1
+            for k, env in by_t[t]:
+                out[k] = float(self.episode_sum[env])
+                self.episode_sum[env] = 0.0
+        self.episode_sum += values[start:].sum(0)
+        return out
+
+    # --- off-policy ------------------------------------------------------------------------------
+    def observe(self, s: Step) -> torch.Tensor:
+        """Intrinsic reward (N,) of one collected vector step, for logging and the normaliser only
+        (the learner gets the reward computed again when the transition is sampled)."""
+        batch = IMBatch(s.obs, s.actions, s.next_obs, s.raw_obs, s.raw_next_obs, s.valid)
+        r_int = self.module.reward(batch)
+        if self.norm is not None:
+            done = (s.terminated | s.truncated)[None]
+            self.norm.update(r_int[None], done, s.valid[None])
+        return r_int
+
+    def sampled(
+        self,
+        batch: Transitions,
+        raw_obs: torch.Tensor | None,
+        raw_next_obs: torch.Tensor | None,
+        progress_remaining: float,
+    ) -> dict[str, float]:
+        """Fill ``batch.intrinsic`` and the combined ``batch.rewards`` from the module as it is now,
+        then train the module on the batch. ``raw_*``: observations before the normaliser, or None."""
+        im_batch = IMBatch(batch.obs, batch.actions, batch.next_obs, raw_obs, raw_next_obs)
+        r_int = self.module.reward(im_batch)
+        batch.intrinsic = r_int
+        scale = self.scale()
+        batch.rewards = combined_rewards(batch.rewards, r_int, self.coef(progress_remaining), scale)
+        terms = self.module.update(im_batch)
+        return self._terms(terms, r_int, scale)
+
+    # --- shared ----------------------------------------------------------------------------------
+    def _terms(
+        self, terms: dict[str, float], r_int: torch.Tensor, scale: float | torch.Tensor
+    ) -> dict[str, float]:
+        out = {f"im_{k}": v for k, v in terms.items()}
+        out["im_reward_mean"] = float(r_int.mean()) if r_int.numel() else 0.0
+        out["im_scale"] = float(scale)
+        for k, v in out.items():
+            if not math.isfinite(v):
+                raise NonFiniteError(
+                    f"intrinsic {self.cfg.name}: {k} became {v}; training stopped (lower intrinsic.lr "
+                    "or set intrinsic.max_grad_norm); the last checkpoint is kept"
+                )
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        """The trainer's part (episode sums in flight); the module and normaliser belong to the Agent."""
+        return {"episode_sum": self.episode_sum.tolist()}
+
+    def load_state_dict(self, s: dict[str, Any]) -> None:
+        self.episode_sum = np.asarray(s["episode_sum"], dtype=np.float64).copy()
