@@ -1,0 +1,386 @@
+"""Intrinsic motivation wired into the trainer: every learner x every method trains and the module
+learns; the combined reward by hand; config and CLI; resume stays bit-exact with IM."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import pytest
+import torch
+
+import rlstudy
+from rlstudy.algos import ALGORITHMS
+from rlstudy.config.load import build_config
+from rlstudy.data.rollout import Rollout
+from rlstudy.errors import ConfigError
+from rlstudy.intrinsic import IMBatch, IntrinsicReturnNormalizer, IntrinsicReward, parse_intrinsic
+from rlstudy.intrinsic.base import NoIntrinsicConfig
+from rlstudy.intrinsic.curiosity import CuriosityConfig
+from rlstudy.intrinsic.empowerment import EmpowermentConfig
+from rlstudy.intrinsic.rnd import RNDConfig
+from rlstudy.io.logging import read_csv
+from rlstudy.train.intrinsic import IntrinsicStage
+
+QUIET = ["log.tensorboard=false", "train.eval_every=null"]
+ON_POLICY = ["ppo", "a2c", "reinforce"]
+OFF_DISCRETE = ["dqn", "sac_discrete"]
+CONTINUOUS = ["ddpg", "td3", "sac"]
+METHODS = ["curiosity", "empowerment", "rnd"]
+SMALL_IM = {
+    "curiosity": ["intrinsic.hidden=[16]", "intrinsic.feature_dim=8"],
+    "empowerment": ["intrinsic.hidden=[16]", "intrinsic.feature_dim=8", "intrinsic.action_samples=4"],
+    "rnd": ["intrinsic.hidden=[16]", "intrinsic.feature_dim=8", "intrinsic.init_steps=20"],
+}
+
+
+def small_algo(algo: str) -> list[str]:
+    if ALGORITHMS[algo].on_policy:
+        return ["algo.net.hidden=[16]", "algo.n_steps=32", "intrinsic.episodic=true"]
+    return [
+        "algo.net.hidden=[16]",
+        "algo.learning_starts=100",
+        "algo.batch_size=32",
+        "algo.buffer_size=1000",
+        "algo.train_freq=4",
+        "algo.gradient_steps=1",
+        "algo.n_step=1",
+    ]
+
+
+def im_params(agent: Any) -> dict[str, torch.Tensor]:
+    return {
+        f"{k}.{n}": p.detach().clone()
+        for k, m in agent.intrinsic.modules().items()
+        for n, p in m.named_parameters()
+    }
+
+
+PAIRS = [(a, "CartPole-v1", m) for a in ON_POLICY + OFF_DISCRETE for m in METHODS] + [
+    (a, "Pendulum-v1", m) for a in CONTINUOUS for m in METHODS
+]
+
+
+@pytest.mark.parametrize(("algo", "env_id", "method"), PAIRS, ids=[f"{a}-{m}" for a, _, m in PAIRS])
+def test_every_learner_trains_with_every_method(tmp_path: Path, algo: str, env_id: str, method: str) -> None:
+    agent = rlstudy.create(
+        algo,
+        env_id,
+        run_dir=tmp_path / "run",
+        quiet=True,
+        total_steps=500,
+        intrinsic=method,
+        overrides=[*QUIET, *small_algo(algo), *SMALL_IM[method]],
+    )
+    before = im_params(agent)
+    agent.train()
+    after = im_params(agent)
+    agent.close()
+    changed = {k for k in before if not torch.equal(before[k], after[k])}
+    if method == "rnd":  # the target is fixed by design; the predictor learns
+        assert changed and all(k.startswith("predictor") for k in changed), changed
+        assert all(k in changed for k in before if k.startswith("predictor"))
+    else:  # every network the method declares is trained
+        assert changed == set(before), set(before) - changed
+    updates = read_csv(agent.run_dir / "updates.csv")
+    assert updates and "im_reward_mean" in updates[-1] and "im_scale" in updates[-1]
+    assert any(k.startswith("im_loss") for k in updates[-1])
+    assert all(math.isfinite(float(u["im_reward_mean"])) for u in updates)
+    episodes = read_csv(agent.run_dir / "episodes.csv")
+    assert episodes and all(math.isfinite(float(e["intrinsic_return"])) for e in episodes)
+    assert any(float(e["intrinsic_return"]) != 0.0 for e in episodes)
+
+
+PIXEL = {
+    "ppo-rnd": (
+        "ppo",
+        "rnd",
+        ["algo.n_steps=16", "env.num_envs=2", "intrinsic.init_steps=8", "intrinsic.episodic=true"],
+        64,
+    ),
+    "dqn-curiosity": (
+        "dqn",
+        "curiosity",
+        [
+            "algo.learning_starts=32",
+            "algo.batch_size=8",
+            "algo.buffer_size=500",
+            "algo.train_freq=8",
+            "env.num_envs=1",
+        ],
+        96,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(PIXEL))
+def test_pixel_learners_train_with_im(tmp_path: Path, case: str) -> None:
+    """One pixel case per family on ALE Pong: the module's own CNN learns from uint8 frame stacks."""
+    algo, method, extra, steps = PIXEL[case]
+    agent = rlstudy.create(
+        algo,
+        "ALE/Pong-v5",
+        run_dir=tmp_path / "run",
+        quiet=True,
+        total_steps=steps,
+        intrinsic=method,
+        overrides=[*QUIET, "env.vectorization=sync", "train.torch_threads=2", *extra],
+    )
+    before = im_params(agent)
+    agent.train()
+    after = im_params(agent)
+    agent.close()
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    updates = read_csv(agent.run_dir / "updates.csv")
+    assert updates and math.isfinite(float(updates[-1]["im_reward_mean"]))
+
+
+# --- the combined reward by hand --------------------------------------------------------------
+
+
+class ObsReward(IntrinsicReward):
+    """A stand-in module: the intrinsic reward of a transition is its next observation's value."""
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        return {}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {}
+
+    def _reward(self, batch: IMBatch) -> torch.Tensor:
+        return batch.next_obs.reshape(-1).float()
+
+    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
+        return {"loss_seen": float(batch.obs.shape[0])}
+
+
+def rms_std(values: list[float]) -> float:
+    """sqrt(var + 1e-8) of RunningMeanStd started from (mean 0, var 1, count 1e-4), updated once."""
+    b = len(values)
+    mean = sum(values) / b
+    var = sum((v - mean) ** 2 for v in values) / b
+    count = 1e-4
+    total = count + b
+    m2 = 1.0 * count + var * b + mean**2 * count * b / total
+    return math.sqrt(m2 / total + 1e-8)
+
+
+@pytest.mark.parametrize("episodic", [True, False])
+def test_combined_reward_by_hand_on_a_3_step_rollout(episodic: bool) -> None:
+    space = gym.spaces.Box(-10.0, 10.0, (1,))
+    module = ObsReward(NoIntrinsicConfig(), space, gym.spaces.Discrete(2))
+    cfg = parse_intrinsic({"name": "curiosity", "coef": 0.5, "gamma": 0.5, "episodic": episodic})
+    norm = IntrinsicReturnNormalizer(1, 0.5, episodic)
+    stage = IntrinsicStage(module, cfg, norm, num_envs=1)
+    r = Rollout.allocate(3, 1, (1,), torch.float32, (), torch.long, torch.device("cpu"))
+    # next observations 0.5, 1.0, 2.0 (obs[t + 1]); the episode ends (truncated) after step 1
+    r.obs[:, 0, 0] = torch.tensor([9.0, 0.5, 1.0])
+    r.next_obs[-1, 0, 0] = 2.0
+    r.extrinsic[:, 0] = torch.tensor([1.0, 0.0, 2.0])
+    r.truncated[1, 0] = True
+    r.valid[:] = True
+    terms = stage.rollout(r, progress_remaining=1.0)
+    assert r.intrinsic[:, 0].tolist() == [0.5, 1.0, 2.0]
+    # R_t = gamma R_{t-1} + r_t per env along time; episodic: R restarts after the episode's end
+    returns = [0.5, 1.25, 2.0] if episodic else [0.5, 1.25, 2.625]
+    scale = rms_std(returns)
+    want = [1.0 + 0.5 * 0.5 / scale, 0.0 + 0.5 * 1.0 / scale, 2.0 + 0.5 * 2.0 / scale]
+    torch.testing.assert_close(r.rewards[:, 0], torch.tensor(want), rtol=1e-6, atol=1e-6)
+    assert r.extrinsic[:, 0].tolist() == [1.0, 0.0, 2.0]  # kept apart
+    assert terms["im_loss_seen"] == 3.0 and terms["im_scale"] == pytest.approx(scale, rel=1e-6)
+    # intrinsic_return sums: the episode ending at step 1 gets steps 0-1, step 2 carries over
+    sums = stage.episode_returns(r.intrinsic, [(1, 0)])
+    assert sums == [1.5] and stage.episode_sum.tolist() == [2.0]
+
+
+def test_no_algorithm_file_knows_intrinsic_motivation() -> None:
+    folder = Path(rlstudy.__file__).parent / "algos"
+    for f in folder.glob("*.py"):
+        assert "intrinsic" not in f.read_text(), f.name
+
+
+# --- config and CLI ----------------------------------------------------------------------------
+
+
+def test_intrinsic_section_is_chosen_by_name(tmp_path: Path) -> None:
+    c = build_config("dqn", "CartPole-v1", overrides=["intrinsic.name=rnd", "intrinsic.coef=0.5"])
+    assert isinstance(c.intrinsic, RNDConfig) and c.intrinsic.coef == 0.5 and c.intrinsic.lr == 1e-4
+    # switching method on top of a fully resolved config keeps what was set, not the old defaults
+    c2 = build_config("dqn", "CartPole-v1", config=c, intrinsic="curiosity")
+    assert isinstance(c2.intrinsic, CuriosityConfig) and c2.intrinsic.coef == 0.5 and c2.intrinsic.lr == 1e-3
+    f = tmp_path / "run.yaml"
+    f.write_text("intrinsic:\n  name: empowerment\n  weight: 0.02\n")
+    c3 = build_config("dqn", "CartPole-v1", config=f)
+    assert isinstance(c3.intrinsic, EmpowermentConfig) and c3.intrinsic.weight == 0.02
+    c4 = build_config("dqn", "CartPole-v1", intrinsic={"name": "curiosity", "eta": 2.0})
+    assert isinstance(c4.intrinsic, CuriosityConfig) and c4.intrinsic.eta == 2.0
+    assert isinstance(build_config("dqn", "CartPole-v1").intrinsic, NoIntrinsicConfig)
+
+
+def test_thesis_preset_carries_values_per_method() -> None:
+    cur = build_config("dqn", "ALE/Pong-v5", config="thesis", intrinsic="curiosity")
+    assert isinstance(cur.intrinsic, CuriosityConfig)
+    assert (cur.intrinsic.beta, cur.intrinsic.lam, cur.intrinsic.eta) == (0.2, 0.1, 1.0)
+    emp = build_config("dqn", "ALE/Pong-v5", config="thesis", overrides=["intrinsic.name=empowerment"])
+    assert isinstance(emp.intrinsic, EmpowermentConfig)
+    assert (emp.intrinsic.softplus_beta, emp.intrinsic.weight) == (1.0, 0.01)
+    assert isinstance(build_config("dqn", "ALE/Pong-v5", config="thesis").intrinsic, NoIntrinsicConfig)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "needle"),
+    [
+        (["intrinsic.name=rndd"], "did you mean 'rnd'"),
+        (["intrinsic.name=rnd", "intrinsic.beta=0.2"], "'beta' belongs to curiosity"),
+        (["intrinsic.name=curiosity", "intrinsic.coef=-1"], "coef must be >= 0"),
+        (["intrinsic.name=rnd", "algo.n_step=3"], "set algo.n_step=1"),
+    ],
+)
+def test_bad_intrinsic_config_is_a_config_error(overrides: list[str], needle: str) -> None:
+    with pytest.raises(ConfigError, match=needle):
+        build_config("dqn", "CartPole-v1", overrides=overrides)
+
+
+def test_on_policy_learners_refuse_non_episodic_intrinsic_returns() -> None:
+    with pytest.raises(ConfigError, match="intrinsic.episodic=true"):
+        build_config("ppo", "CartPole-v1", intrinsic="rnd")
+    assert build_config("ppo", "CartPole-v1", intrinsic={"name": "rnd", "episodic": True}).intrinsic.episodic
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--im", "curiosty"], "did you mean 'curiosity'"),
+        (["--im", "rnd", "--set", "intrinsic.eta=2"], "'eta' belongs to curiosity"),
+        (["--im", "curiosity", "--set", "intrinsic.coef=-0.1"], "coef must be >= 0"),
+    ],
+)
+def test_cli_bad_intrinsic_input_is_one_line_exit_2(tmp_path: Path, args: list[str], needle: str) -> None:
+    p = subprocess.run(
+        [sys.executable, "-m", "rlstudy", "train", "dqn", "CartPole-v1", "--quiet", *args],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], p.stderr
+
+
+# --- resume with IM -----------------------------------------------------------------------------
+
+
+def flat_state(x: Any, prefix: str = "") -> dict[str, Any]:
+    """Every tensor and number of a nested state, by dotted path."""
+    if isinstance(x, dict):
+        out: dict[str, Any] = {}
+        for k, v in x.items():
+            out.update(flat_state(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    if isinstance(x, list | tuple):
+        out = {}
+        for i, v in enumerate(x):
+            out.update(flat_state(v, f"{prefix}.{i}"))
+        return out
+    return {prefix: x}
+
+
+def learned_state(run_dir: Path) -> dict[str, Any]:
+    state = torch.load(run_dir / "checkpoints" / "final" / "state.pt", weights_only=True)
+    keep = {k: state[k] for k in ("algo", "intrinsic", "intrinsic_norm")}
+    return flat_state(keep)
+
+
+RESUME = {
+    "ppo-rnd": (
+        "ppo",
+        2048,
+        1024,
+        [
+            *QUIET,
+            "intrinsic.name=rnd",
+            "intrinsic.episodic=true",
+            "intrinsic.init_steps=50",
+            "intrinsic.hidden=[32]",
+            "intrinsic.feature_dim=16",
+        ],
+    ),
+    "dqn-curiosity": (
+        "dqn",
+        2000,
+        1000,
+        [
+            *QUIET,
+            "intrinsic.name=curiosity",
+            "intrinsic.hidden=[32]",
+            "algo.learning_starts=200",
+            "algo.train_freq=16",
+            "algo.gradient_steps=4",
+        ],
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(RESUME))
+def test_killed_and_resumed_with_im_equals_uninterrupted(tmp_path: Path, case: str) -> None:
+    from test_resume import KILL_AFTER_CHECKPOINT, update_rows
+
+    algo, total, every, extra = RESUME[case]
+    whole = rlstudy.create(
+        algo,
+        "CartPole-v1",
+        run_dir=tmp_path / "whole",
+        quiet=True,
+        seed=1,
+        total_steps=total,
+        overrides=[f"checkpoint.every_steps={every}", *extra],
+    )
+    whole.train()
+    whole.close()
+    cut = tmp_path / "cut"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            KILL_AFTER_CHECKPOINT,
+            str(cut),
+            algo,
+            "CartPole-v1",
+            str(total),
+            str(every),
+            *extra,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 9, p.stderr
+    assert not (cut / "checkpoints" / "final").exists()
+    p = subprocess.run(
+        [sys.executable, "-m", "rlstudy", "resume", str(cut), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    a, b = learned_state(tmp_path / "whole"), learned_state(cut)
+    assert a.keys() == b.keys() and any(k.startswith("intrinsic.modules") for k in a)
+    for k in a:
+        if isinstance(a[k], torch.Tensor):
+            assert torch.equal(a[k], b[k]), k
+        else:
+            assert a[k] == b[k], k
+    rows = [
+        (r["global_step"], r["episode"], r["return"], r["intrinsic_return"])
+        for r in read_csv(tmp_path / "whole" / "episodes.csv")
+    ]
+    assert rows == [
+        (r["global_step"], r["episode"], r["return"], r["intrinsic_return"])
+        for r in read_csv(cut / "episodes.csv")
+    ]
+    assert update_rows(tmp_path / "whole") == update_rows(cut)
