@@ -128,7 +128,7 @@ def test_report_numbers_equal_the_runs(study) -> None:
     assert imp["P(IM > none)"] == f"{np.mean(pairs):.3f}"
     # on- vs off-policy: the change in final return and in action entropy that "fake" makes to DQN
     (onoff,) = md_table(md, "env", "change in final return")
-    assert onoff["kind"] == "off-policy"
+    assert (onoff["kind"], onoff["seeds"]) == ("off-policy", "2")
     assert onoff["change in final return"] == f"{np.mean(x) - np.mean(y):.2f}"
     ent_x = [f["action_entropy"] for f in finals(study, "dqn-fake")]
     ent_y = [f["action_entropy"] for f in finals(study, "dqn-none")]

@@ -284,7 +284,7 @@ def _plt() -> Any:
     return plt
 
 
-def _band(ax: Any, x: np.ndarray, mat: np.ndarray, label: str) -> None:
+def _band(ax: Any, x: np.ndarray, mat: np.ndarray, label: str, color: str | None = None) -> None:
     import warnings
 
     with warnings.catch_warnings():
@@ -294,7 +294,7 @@ def _band(ax: Any, x: np.ndarray, mat: np.ndarray, label: str) -> None:
     ok = ~np.isnan(mean)
     if not ok.any():
         return
-    (line,) = ax.plot(x[ok], mean[ok], label=label)
+    (line,) = ax.plot(x[ok], mean[ok], label=label, color=color)
     if mat.shape[0] > 1:
         ax.fill_between(x[ok], lo[ok], hi[ok], alpha=0.2, color=line.get_color())
 
@@ -391,20 +391,21 @@ def _reward_signal(rep: Report, dest: Path, envs: list[str], done: list[CellData
             1, 2 if intrinsic else 1, figsize=(11 if intrinsic else 7, 3.6), squeeze=False
         )
         sentences = []
-        for variant, group in groups.items():
+        for i, (variant, group) in enumerate(groups.items()):
             budget = int(group[0].info["steps"])
             x, mat = _binned(group, "return", "episodes", budget)
-            _band(axes[0, 0], x, mat, variant)
+            _band(axes[0, 0], x, mat, variant, f"C{i % 10}")
             last = _last_value(mat)
             if last is not None:
                 sentences.append(f"{variant} {last:.2f}")
             if intrinsic:
                 xi, mi = _binned(group, "intrinsic_return", "episodes", budget)
-                _band(axes[0, 1], xi, mi, variant)
+                _band(axes[0, 1], xi, mi, variant, f"C{i % 10}")
         axes[0, 0].set(title=f"{env}: extrinsic return per training episode", xlabel="env steps")
         axes[0, 0].legend(fontsize=7)
         if intrinsic:
             axes[0, 1].set(title="intrinsic return per training episode", xlabel="env steps")
+            axes[0, 1].legend(fontsize=7)
         fig.tight_layout()
         path = dest / f"reward_signal_{k}.png"
         fig.savefig(path, dpi=90)
@@ -448,8 +449,13 @@ def _performance(
             (a, da), (b, db) = ranked[0], ranked[1]
             rep.p(
                 f"On {env}, {a} has the highest IQM ({da['iqm'][0]:.2f}, 95% CI {_ci(da['iqm'])}), "
-                f"ahead of {b} ({db['iqm'][0]:.2f}, {_ci(db['iqm'])}); their intervals "
-                + ("overlap." if overlap(da["iqm"], db["iqm"]) else "do not overlap.")
+                f"ahead of {b} ({db['iqm'][0]:.2f}, {_ci(db['iqm'])}); "
+                + (
+                    "with one seed there is no interval to compare."
+                    if min(len(da["scores"]), len(db["scores"])) < 2
+                    else "their intervals "
+                    + ("overlap." if overlap(da["iqm"], db["iqm"]) else "do not overlap.")
+                )
             )
     _learning_curves(rep, dest, envs, done, spec)
     _improvement(rep, envs, done)
@@ -730,6 +736,7 @@ def _on_off_policy(
                     _ci(d),
                     (de[0] if de else None, 3),
                     _ci(de, 3) if de else "-",
+                    min(len(x), len(y)),
                 ]
             )
     if not rows:
@@ -748,6 +755,7 @@ def _on_off_policy(
             "95% CI",
             "change in action entropy",
             "95% CI ",
+            "seeds",
         ],
         rows,
     )
@@ -766,8 +774,13 @@ def _on_off_policy(
                     )
                     sentences.append(
                         f"On {env}, {im} changes {a[2]}'s final return by {a[4][0]:+.2f} {a[5]} and "
-                        f"{b[2]}'s by {b[4][0]:+.2f} {b[5]}; {larger}, and the intervals "
-                        + ("overlap." if _ci_overlap(a[5], b[5]) else "do not overlap.")
+                        f"{b[2]}'s by {b[4][0]:+.2f} {b[5]}; {larger}"
+                        + (
+                            " (one seed: no interval to compare)."
+                            if min(a[-1], b[-1]) < 2
+                            else ", and the intervals "
+                            + ("overlap." if _ci_overlap(a[5], b[5]) else "do not overlap.")
+                        )
                     )
     for s in sentences:
         rep.p(s)

@@ -359,8 +359,8 @@ def _drive(
                 if code == 0:
                     done.add(cell_id)
                     continue
-                if stop["signal"] is not None and code != 1:
-                    continue  # stopped on request; resumes next time
+                if stop["signal"] is not None:
+                    continue  # stopped on request (a cell still starting may die of the signal); resumes next time
                 status = read_status(run_dir)
                 error = status.get("error") if code == 1 else _death(code)
                 if code != 1:
