@@ -1,0 +1,22 @@
+# The CartPole part of algorithms_walkers.yaml (REINFORCE and A2C, `walkers` preset, 3 seeds, full
+# budget): about 6 minutes with 2 workers on 2 cores. Its report: docs/studies/algorithms_walkers_cartpole/
+name: algorithms_walkers_cartpole
+description: >
+  REINFORCE and A2C on CartPole-v1 with the walkers preset (two hidden layers of 256 ReLU units,
+  lr 3e-4), 200,000 environment steps per cell, 3 seeds: the CartPole part of algorithms_walkers.
+config: walkers
+set:
+  - log.tensorboard=false
+grid:
+  algo: [reinforce, a2c]
+  env: [CartPole-v1]
+  intrinsic: [none]
+  seeds: 3
+budget:
+  steps: 200000
+eval:
+  every: 10000
+  episodes: 10
+  deterministic: true
+  envs: 5
+checkpoints: 10
