@@ -197,6 +197,45 @@ def test_combined_reward_by_hand_on_a_3_step_rollout(episodic: bool) -> None:
     assert sums == [1.5] and stage.episode_sum.tolist() == [2.0]
 
 
+def test_sampled_batch_gets_fresh_combined_rewards() -> None:
+    """Off-policy: the reward of a sampled batch comes from the module at sampling, divided by the
+    scale the collected steps gave the normaliser, and the module then learns from the batch."""
+    from rlstudy.data.replay import Transitions
+    from rlstudy.train.collect import Step
+
+    space = gym.spaces.Box(-10.0, 10.0, (1,))
+    module = ObsReward(NoIntrinsicConfig(), space, gym.spaces.Discrete(2))
+    cfg = parse_intrinsic({"name": "curiosity", "coef": "lin_2.0", "gamma": 0.5})
+    stage = IntrinsicStage(module, cfg, IntrinsicReturnNormalizer(2, 0.5, True), num_envs=2)
+    flags = torch.zeros(2, dtype=torch.bool)
+    step = Step(
+        obs=torch.zeros(2, 1),
+        actions=torch.zeros(2, dtype=torch.long),
+        extras={},
+        rewards=torch.zeros(2),
+        terminated=flags,
+        truncated=flags,
+        next_obs=torch.tensor([[1.0], [3.0]]),
+        valid=torch.tensor([True, False]),  # env 1 is resetting: no transition, no reward
+        all_valid=False,
+    )
+    assert stage.observe(step).tolist() == [1.0, 0.0]
+    scale = rms_std([1.0])
+    batch = Transitions(
+        obs=torch.zeros(2, 1),
+        actions=torch.zeros(2, dtype=torch.long),
+        rewards=torch.tensor([1.0, -1.0]),
+        next_obs=torch.tensor([[4.0], [0.5]]),
+        terminated=torch.zeros(2),
+        truncated=torch.zeros(2),
+    )
+    terms = stage.sampled(batch, None, None, progress_remaining=0.25)  # coef lin_2.0 -> 0.5 here
+    assert batch.intrinsic is not None and batch.intrinsic.tolist() == [4.0, 0.5]
+    want = torch.tensor([1.0 + 0.5 * 4.0 / scale, -1.0 + 0.5 * 0.5 / scale])
+    torch.testing.assert_close(batch.rewards, want, rtol=1e-6, atol=1e-6)
+    assert terms["im_loss_seen"] == 2.0 and terms["im_reward_mean"] == 2.25
+
+
 def test_no_algorithm_file_knows_intrinsic_motivation() -> None:
     folder = Path(rlstudy.__file__).parent / "algos"
     for f in folder.glob("*.py"):

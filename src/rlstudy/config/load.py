@@ -166,6 +166,9 @@ def check_pairing(on_policy: bool, algo: Any, im: Any) -> None:
     (``intrinsic.episodic: true``, as the thesis); RND's non-episodic intrinsic return needs a second
     value head, which they do not have yet. n-step targets are summed when stored (``data/nstep.py``),
     so an intrinsic reward computed at sample time cannot enter them: IM needs ``algo.n_step: 1``.
+    Off-policy learners take either ``episodic`` value: their TD target bootstraps the combined reward
+    as it does the extrinsic one (a termination cuts it), and ``episodic`` only decides whether the
+    normaliser's discounted intrinsic return restarts at episode ends.
     """
     if im.name == "none":
         return

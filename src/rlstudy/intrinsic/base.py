@@ -42,8 +42,10 @@ class IntrinsicMethodConfig(Strict):
     """Divide the intrinsic reward by the running std of its discounted return, per env along time
     (Burda et al. 2018, https://arxiv.org/abs/1810.12894, section 2.4)."""
     episodic: bool = True
-    """Intrinsic returns stop at episode ends. False: they run on across episodes (RND's choice), and
-    actor-critic learners learn them with a second value head."""
+    """Intrinsic returns stop at episode ends (one value head learns the combined reward, as the
+    thesis). False: the normaliser's intrinsic return runs on across episodes (RND's choice); on-policy
+    learners refuse it for now (it needs a second value head), off-policy ones bootstrap the combined
+    reward through their one TD target either way (``config/load.py``, ``check_pairing``)."""
     gamma: float = Field(0.99, ge=0.0, le=1.0)
     """Discount of the intrinsic return (its normaliser and its value head)."""
     lr: float = Field(1e-3, gt=0.0)
