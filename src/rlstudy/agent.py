@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from rlstudy.io.run_dir import default_run_dir, prepare_run_dir
 from rlstudy.nets.heads import is_image_space
 from rlstudy.seeding import isolated_rng, rng_state, seed_everything
 from rlstudy.train.collect import obs_tensor
+from rlstudy.train.threads import auto_threads
 
 __version__ = "0.1.0"
 INTRINSIC_SEED_OFFSET = 7919
@@ -57,7 +57,7 @@ class Agent:
         self.envs = make_vec_env(config.env, seed=config.train.seed, training=True)
         obs_space = self.envs.single_observation_space
         act_space = self.envs.single_action_space
-        threads = config.train.torch_threads or (1 if not is_image_space(obs_space) else os.cpu_count() or 1)
+        threads = config.train.torch_threads or auto_threads(is_image_space(obs_space))
         if self.device.type == "cpu":
             torch.set_num_threads(threads)
             # Adam's second moments decay into denormal floats, which the CPU handles ~100x slower;

@@ -14,9 +14,17 @@ def test_vector_observations_get_one_thread_however_idle_the_machine() -> None:
 
 @pytest.mark.parametrize(
     ("cores", "load", "env_threads", "expect"),
-    [(2, 0.0, 0, 2), (2, 1.2, 0, 1), (2, 0.0, 2, 1), (16, 3.5, 4, 8), (16, 20.0, 0, 1), (4, 0.5, 1, 2)],
+    [
+        (2, 0.0, 0, 1),
+        (2, 1.2, 0, 1),
+        (16, 0.0, 0, 8),
+        (16, 3.5, 4, 4),
+        (16, 20.0, 0, 1),
+        (8, 1.0, 1, 3),
+        (64, 0, 0, 8),
+    ],
 )
-def test_images_get_the_free_cores(
+def test_images_get_half_the_free_cores(
     monkeypatch: pytest.MonkeyPatch, cores: int, load: float, env_threads: int, expect: int
 ) -> None:
     monkeypatch.setattr(threads, "usable_cores", lambda: cores)

@@ -222,7 +222,8 @@ class TrainConfig(Strict):
     device: Literal["auto", "cpu", "cuda"] = "auto"
     """auto picks CUDA when present."""
     torch_threads: int | None = Field(None, ge=1)
-    """CPU threads for torch; null picks 1 for MLP policies (fastest for small nets) and all cores for CNNs."""
+    """CPU threads for torch; null picks 1 for MLP policies (fastest for small nets) and, for CNNs,
+    half the cores free when the run starts (train/threads.py)."""
     eval_every: int | None = Field(10_000, ge=1)
     """Evaluate on a separate env every this many environment steps; null disables."""
     eval_episodes: int = Field(10, ge=1)

@@ -40,6 +40,7 @@ import yaml
 
 from rlstudy.errors import RLStudyError
 from rlstudy.study.spec import Cell, Study, load_study
+from rlstudy.train.threads import auto_threads
 
 STATUS = "status.json"
 STATES = ("done", "running", "interrupted", "failed", "pending")
@@ -299,7 +300,9 @@ def run_study(
     eval_spec = study.spec.eval.model_dump()
     if backend == "local":
         n = min(workers or default_workers(), max(1, len(todo)))
-        threads = max(1, default_workers() // n)
+        # the cores divided among the workers, and never more threads than are free now (a busy
+        # core makes a multi-threaded network many times slower than one thread: train/threads.py)
+        threads = max(1, min(default_workers() // n, auto_threads(True)))
         launcher: Any = _LocalPool(n)
     else:
         launcher = _RayPool(ray_address, workers, study.spec.device)
