@@ -111,3 +111,66 @@ def discounted(
         running = rewards[t] + gamma * (cont[t] * following + (1.0 - cont[t]) * boot)
         out[t] = running
     return out
+
+
+def gae_continuing(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    next_values: torch.Tensor,
+    valid: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """GAE of a reward stream that does not stop at episode ends (no termination or truncation cut),
+    per env along time: RND's non-episodic intrinsic return (Burda et al. 2018,
+    https://arxiv.org/abs/1810.12894, section 2.3).
+
+    With every step valid this is ``gae`` with ``terminated`` and ``truncated`` all False. Steps with
+    ``valid`` False (the step a vector env spends resetting after an episode ended: obs[t] is the
+    final observation, obs[t + 1] the reset one) are skipped, not bridged: the episode's last step
+    bootstraps from V(first observation of the next episode) and its advantage continues into that
+    step's, as if the env reset within the step (so V of a final observation, which no loss trains,
+    never enters). Skipped steps get advantage 0 and value target V(s_t).
+    Returns (advantages, value targets = advantages + values), each (T, N).
+    """
+    for name, x in (("rewards", rewards), ("values", values), ("next_values", next_values)):
+        _check(name, x)
+    _check("valid", valid)
+    ok = valid.bool()
+    adv = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    T = rewards.shape[0]
+    boot = next_values[-1]
+    for t in range(T - 1, -1, -1):
+        # V of the state step t leads to, past any autoreset steps that follow it
+        boot = next_values[t] if t == T - 1 else torch.where(ok[t + 1], next_values[t], boot)
+        a = rewards[t] + gamma * boot - values[t] + gamma * lam * running
+        adv[t] = torch.where(ok[t], a, 0.0)
+        running = torch.where(ok[t], a, running)
+    return adv, adv + values
+
+
+def two_stream_gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    next_values: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    gamma: float,
+    rewards2: torch.Tensor,
+    values2: torch.Tensor,
+    next_values2: torch.Tensor,
+    valid: torch.Tensor,
+    gamma2: float,
+    lam: float,
+    coef: float,
+    coef2: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Advantages of two reward streams with a value head each (Burda et al. 2018, section 2.3):
+    stream 1 episodic (``gae``: a termination cuts it, a truncation bootstraps), stream 2 continuing
+    (``gae_continuing``: no episode cut, own discount ``gamma2``), both with the same ``lam``;
+    A = coef * A1 + coef2 * A2. Returns (A, value targets G1 = A1 + V1, G2 = A2 + V2), each (T, N).
+    """
+    adv1, ret1 = gae(rewards, values, next_values, terminated, truncated, gamma, lam)
+    adv2, ret2 = gae_continuing(rewards2, values2, next_values2, valid, gamma2, lam)
+    return coef * adv1 + coef2 * adv2, ret1, ret2

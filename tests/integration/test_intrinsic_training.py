@@ -284,10 +284,70 @@ def test_bad_intrinsic_config_is_a_config_error(overrides: list[str], needle: st
         build_config("dqn", "CartPole-v1", overrides=overrides)
 
 
-def test_on_policy_learners_refuse_non_episodic_intrinsic_returns() -> None:
-    with pytest.raises(ConfigError, match="intrinsic.episodic=true"):
-        build_config("ppo", "CartPole-v1", intrinsic="rnd")
-    assert build_config("ppo", "CartPole-v1", intrinsic={"name": "rnd", "episodic": True}).intrinsic.episodic
+def test_non_episodic_intrinsic_returns_give_actor_critics_a_second_value_head() -> None:
+    """RND's default (episodic false) is accepted by every on-policy learner; PPO and A2C then get a
+    second value head, set by the loader (and taken away again when the section turns episodic)."""
+    c = build_config("ppo", "CartPole-v1", intrinsic="rnd")
+    assert not c.intrinsic.episodic and c.algo.value_heads == 2
+    assert (c.algo.adv_coef, c.algo.adv_coef2, c.intrinsic.gamma) == (2.0, 1.0, 0.99)
+    assert build_config("a2c", "CartPole-v1", intrinsic="rnd").algo.value_heads == 2
+    assert build_config("reinforce", "CartPole-v1", intrinsic="rnd").intrinsic.episodic is False
+    c1 = build_config("ppo", "CartPole-v1", config=c, intrinsic={"name": "rnd", "episodic": True})
+    assert c1.intrinsic.episodic and c1.algo.value_heads == 1
+    assert build_config("ppo", "CartPole-v1", intrinsic="curiosity").algo.value_heads == 1
+    assert build_config("ppo", "CartPole-v1", overrides=["algo.value_heads=2"]).algo.value_heads == 1
+
+
+@pytest.mark.parametrize("algo", ON_POLICY)
+def test_on_policy_learners_train_with_non_episodic_rnd(tmp_path: Path, algo: str) -> None:
+    """The default RND section (episodic false): two reward streams; the second head learns; the
+    rollout end bootstraps both heads with V of the observation after the last step."""
+    from rlstudy.train.loop import Trainer
+
+    agent = rlstudy.create(
+        algo,
+        "CartPole-v1",
+        run_dir=tmp_path / "run",
+        quiet=True,
+        total_steps=500,
+        intrinsic="rnd",
+        overrides=[*QUIET, "algo.net.hidden=[16]", "algo.n_steps=32", *SMALL_IM["rnd"]],
+    )
+    assert isinstance(agent.config.intrinsic, RNDConfig) and not agent.config.intrinsic.episodic
+    policy = agent.algo.policy  # type: ignore[attr-defined]
+    before = {n: p.detach().clone() for n, p in policy.named_parameters()}
+    trainer = Trainer(agent)
+    value, seen = agent.algo.value, []  # type: ignore[attr-defined]
+    agent.algo.value = lambda o: seen.append(value(o)) or seen[-1]  # type: ignore[attr-defined]
+    trainer.on_policy_iteration()  # collect, intrinsic stage, update
+    r = trainer.rollout
+    last = seen[-1]  # V at the observation after the last step, asked once, before the update
+    if algo != "reinforce":
+        assert torch.equal(r.next_values[-1], last[:, 0]) and torch.equal(r.next_values2[-1], last[:, 1])
+    assert r.streams == 2 and r.gamma2 == 0.99 and r.rewards2 is not None and r.next_values2 is not None
+    assert torch.equal(r.rewards, r.extrinsic) and bool((r.rewards2 != 0).any())
+    assert trainer.im is not None
+    torch.testing.assert_close(r.rewards2, r.intrinsic / trainer.im.scale())  # coef 1
+    trainer.close()
+    agent.close()
+    changed = {n for n, p in policy.named_parameters() if not torch.equal(before[n], p)}
+    updates = read_csv(agent.run_dir / "updates.csv")
+    if algo == "reinforce":  # one value head; the second stream's Monte-Carlo return joins the weight
+        assert policy.value_heads == 1 and "loss_value2" not in updates[-1]
+        return
+    assert policy.value_heads == 2 and any(n.startswith("critic") for n in changed)
+    assert r.values2 is not None and bool((r.values2 != 0).any())  # the second head's V2, stored
+    assert math.isfinite(float(updates[-1]["loss_value2"])) and float(updates[-1]["loss_value2"]) > 0
+
+
+def test_rollout_end_bootstraps_both_value_heads() -> None:
+    r = Rollout.allocate(2, 2, (1,), torch.float32, (), torch.long, torch.device("cpu"), streams=2)
+    assert r.values2 is not None and r.next_values2 is not None
+    r.values.copy_(torch.tensor([[1.0, 2.0], [3.0, 4.0]]))
+    r.values2.copy_(torch.tensor([[5.0, 6.0], [7.0, 8.0]]))
+    r.finish(torch.tensor([9.0, 10.0]), torch.tensor([11.0, 12.0]))
+    assert r.next_values.tolist() == [[3.0, 4.0], [9.0, 10.0]]
+    assert r.next_values2.tolist() == [[7.0, 8.0], [11.0, 12.0]]
 
 
 @pytest.mark.parametrize(
@@ -336,6 +396,18 @@ def learned_state(run_dir: Path) -> dict[str, Any]:
 
 
 RESUME = {
+    "ppo-rnd-non-episodic": (  # RND's default: two reward streams, a second value head
+        "ppo",
+        2048,
+        1024,
+        [
+            *QUIET,
+            "intrinsic.name=rnd",
+            "intrinsic.init_steps=50",
+            "intrinsic.hidden=[32]",
+            "intrinsic.feature_dim=16",
+        ],
+    ),
     "ppo-rnd": (
         "ppo",
         2048,
@@ -409,6 +481,8 @@ def test_killed_and_resumed_with_im_equals_uninterrupted(tmp_path: Path, case: s
     assert p.returncode == 0, p.stderr
     a, b = learned_state(tmp_path / "whole"), learned_state(cut)
     assert a.keys() == b.keys() and any(k.startswith("intrinsic.modules") for k in a)
+    if case == "ppo-rnd-non-episodic":  # the second value head is part of the policy network
+        assert rlstudy.load(cut).config.algo.value_heads == 2  # type: ignore[union-attr]
     for k in a:
         if isinstance(a[k], torch.Tensor):
             assert torch.equal(a[k], b[k]), k

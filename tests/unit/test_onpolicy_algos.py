@@ -265,3 +265,69 @@ def test_smoke_runs(kind: str, env_id: str, tmp_path: Path, quiet_overrides: lis
     assert len(rows) >= 4
     for name in ("loss_policy", "loss_entropy", "grad_norm"):
         assert all(math.isfinite(float(row[name])) for row in rows), name
+
+
+# --- two reward streams (a second value head) ----------------------------------------------------
+
+
+def two_stream_rollout() -> Rollout:
+    """The 3-step rollout of ``test_returns.test_two_stream_advantage_by_hand_on_a_3_step_rollout``:
+    A = 2 * A1 + A2 = (7.125, -, 6.5) at the valid steps 0 and 2; G1 = (3.7, -, 3.8), G2 = (0.925, -, 1.3)."""
+    r = Rollout.allocate(
+        3, 1, (3,), torch.float32, (), torch.long, torch.device("cpu"), streams=2, gamma2=0.5
+    )
+    assert r.streams == 2 and r.rewards2 is not None and r.values2 is not None
+    r.obs.copy_(torch.randn(3, 1, 3, generator=torch.Generator().manual_seed(0)))
+    r.rewards.copy_(col(1, 0, 2))
+    r.values.copy_(col(0.5, 3.0, 1.0))
+    r.rewards2.copy_(col(0.5, 0, 1))
+    r.values2.copy_(col(0.2, 4.0, 0.4))
+    r.truncated.copy_(col(1, 0, 0).bool())
+    r.valid.copy_(col(1, 0, 1).bool())
+    r.finish(torch.tensor([2.0]), torch.tensor([0.6]))
+    return r
+
+
+def test_a2c_two_value_heads_hand_computed() -> None:
+    cfg = A2CConfig(gamma=G, gae_lambda=0.5, value_heads=2)
+    assert (cfg.adv_coef, cfg.adv_coef2) == (2.0, 1.0)
+    logp, ent = col(-0.1, -0.2, -0.3), col(0.5, 0.6, 0.7)
+    value = torch.tensor([[3.5, 1.0], [0.0, 0.0], [3.0, 1.5]]).unsqueeze(1)  # (T, N, 2)
+    t = a2c_loss(two_stream_rollout(), logp, ent, value, cfg)
+    assert t["loss_policy"].item() == pytest.approx(-(7.125 * -0.1 + 6.5 * -0.3) / 2)
+    assert t["loss_value1"].item() == pytest.approx(((3.7 - 3.5) ** 2 + (3.8 - 3.0) ** 2) / 2)
+    assert t["loss_value2"].item() == pytest.approx(((0.925 - 1.0) ** 2 + (1.3 - 1.5) ** 2) / 2)
+    assert t["loss_value"].item() == pytest.approx(t["loss_value1"].item() + t["loss_value2"].item())
+    with pytest.raises(ValueError, match="reward stream"):
+        a2c_loss(tiny_rollout(), LOGP, ENT, VALUE, cfg)  # one stream, two heads
+
+
+@pytest.mark.parametrize("kind", ["ppo", "a2c"])
+def test_two_value_heads_learn_both_streams(kind: str) -> None:
+    from rlstudy.algos.ppo import PPO, PPOConfig
+
+    cls, cfg_cls = (PPO, PPOConfig) if kind == "ppo" else (A2C, A2CConfig)
+    cfg = cfg_cls(gamma=G, value_heads=2, net=NetConfig(hidden=[8]))
+    algo = cls(cfg, OBS, DISCRETE, torch.device("cpu"), total_steps=100)
+    obs = torch.zeros(4, 3)
+    actions, extras = algo.act(obs)
+    assert set(extras) == {"logp", "value", "value2"} and algo.value(obs).shape == (4, 2)
+    r = two_stream_rollout()
+    r.actions.copy_(torch.tensor([0, 1, 1]).unsqueeze(1))
+    out = algo.update(r)
+    assert out["loss_value2"] > 0.0 and "explained_variance2" in out
+    one = cls(
+        cfg_cls(gamma=G, net=NetConfig(hidden=[8])), OBS, DISCRETE, torch.device("cpu"), total_steps=100
+    )
+    assert "value2" not in one.act(obs)[1] and one.value(obs).shape == (4,)
+
+
+def test_reinforce_adds_the_second_streams_return_without_episode_cuts() -> None:
+    cfg = ReinforceConfig(gamma=G, normalize_returns=False)
+    r = two_stream_rollout()
+    logp, ent, value = col(-0.1, -0.2, -0.3), col(0.5, 0.6, 0.7), col(0.0, 0.0, 0.0)
+    t = reinforce_loss(r, logp, ent, value, cfg)
+    # G1 (bootstrapped tails): step 0 truncated -> 1 + 0.9 * V(s_1) = 1 + 0.9 * 3 = 3.7; step 2: 2 + 0.9 * 2 = 3.8
+    # G2 (Monte-Carlo to the rollout end, autoreset step skipped, gamma2 0.5): 0.5 + 0.5 * 1 = 1.0; 1.0
+    w0, w2 = 3.7 - 0.5 + 1.0, 3.8 - 1.0 + 1.0
+    assert t["loss_policy"].item() == pytest.approx(-(w0 * -0.1 + w2 * -0.3) / 2)

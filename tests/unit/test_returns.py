@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from rlstudy.returns import discounted, gae, nstep
+from rlstudy.returns import discounted, gae, gae_continuing, nstep, two_stream_gae
 
 G = 0.9
 L = 0.5
@@ -111,3 +111,47 @@ def test_discounted_reward_to_go() -> None:
     torch.testing.assert_close(
         out, col(1 + 0.9 * (2 + 0.9 * 50), 2 + 0.9 * 50, 3 + 0.9 * (4 + 0.9 * 7), 4 + 0.9 * 7)
     )
+
+
+# --- a continuing (non-episodic) second stream ---------------------------------------------------
+
+
+def test_gae_continuing_equals_gae_without_episode_ends() -> None:
+    g = torch.Generator().manual_seed(0)
+    r, v = torch.randn(7, 3, generator=g), torch.randn(7, 3, generator=g)
+    nv = torch.cat([v[1:], torch.randn(1, 3, generator=g)])
+    no = torch.zeros(7, 3, dtype=torch.bool)
+    a, ret = gae_continuing(r, v, nv, ~no, G, L)
+    a_ref, ret_ref = gae(r, v, nv, no, no, G, L)
+    torch.testing.assert_close(a, a_ref)
+    torch.testing.assert_close(ret, ret_ref)
+
+
+def test_gae_continuing_runs_through_episode_ends_and_skips_autoreset_steps() -> None:
+    # step 0 ends an episode (terminated or not: the stream ignores it), step 1 is the autoreset
+    # step (valid False; its obs is the final observation, V 4.0), step 2 starts the next episode
+    r, v, nv = col(0.5, 0.0, 1.0), col(0.2, 4.0, 0.4), col(4.0, 0.4, 0.6)
+    a, ret = gae_continuing(r, v, nv, flags(1, 0, 1), 0.5, 0.5)
+    a2 = 1.0 + 0.5 * 0.6 - 0.4  # 0.9
+    a0 = 0.5 + 0.5 * 0.4 - 0.2 + 0.25 * a2  # bootstraps V(reset obs) = 0.4, carries A_2: 0.725
+    torch.testing.assert_close(a, col(a0, 0.0, a2))
+    torch.testing.assert_close(ret, col(a0 + 0.2, 4.0, a2 + 0.4))
+
+
+def test_two_stream_advantage_by_hand_on_a_3_step_rollout() -> None:
+    """Stream 1 (extrinsic, episodic) truncated after step 0; step 1 is the autoreset step; stream 2
+    (continuing) gamma2 0.5; lambda 0.5; A = 2 * A1 + 1 * A2 as Burda et al."""
+    r1, v1, nv1 = col(1, 0, 2), col(0.5, 3.0, 1.0), col(3.0, 1.0, 2.0)
+    r2, v2, nv2 = col(0.5, 0, 1), col(0.2, 4.0, 0.4), col(4.0, 0.4, 0.6)
+    term, trunc, valid = flags(0, 0, 0), flags(1, 0, 0), flags(1, 0, 1)
+    adv, ret1, ret2 = two_stream_gae(
+        r1, v1, nv1, term, trunc, G, r2, v2, nv2, valid, 0.5, L, coef=2.0, coef2=1.0
+    )
+    # stream 1 (gae, gamma 0.9, lambda 0.5): deltas 3.2, -2.1, 2.8; the truncation stops the carry
+    a1 = [3.2, -2.1 + 0.45 * 2.8, 2.8]  # [3.2, -0.84, 2.8]
+    # stream 2 (continuing): 0.725, 0 (skipped), 0.9 (above)
+    a2 = [0.725, 0.0, 0.9]
+    torch.testing.assert_close(adv, col(*[2 * x + y for x, y in zip(a1, a2, strict=True)]))
+    torch.testing.assert_close(adv, col(7.125, -1.68, 6.5))
+    torch.testing.assert_close(ret1, col(3.7, 2.16, 3.8))
+    torch.testing.assert_close(ret2, col(0.925, 4.0, 1.3))

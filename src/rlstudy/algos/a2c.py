@@ -12,6 +12,8 @@ truncation bootstraps V(final observation). Means run over the valid steps only 
 autoreset steps are masked out). RMSprop (alpha 0.99, eps 1e-5, as SB3) or Adam; global gradient
 clipping; the learning rate may follow a schedule (``lin_X``).
 Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
+Two reward streams (``value_heads`` 2): as PPO's (``algos/ppo.py``), A = adv_coef * A1 + adv_coef2 * A2
+and loss_value = loss_value1 + loss_value2.
 """
 
 from __future__ import annotations
@@ -23,14 +25,13 @@ from pydantic import Field
 from torch import nn
 
 from rlstudy.algos.base import Algorithm
+from rlstudy.algos.ppo import TwoStreamConfig, stream_advantages
 from rlstudy.algos.reinforce import explained_variance, masked_mean, masked_standardize
-from rlstudy.config.schema import OnPolicyConfig
 from rlstudy.data.rollout import Rollout
 from rlstudy.nets.actor_critic import ActorCritic
-from rlstudy.returns import gae
 
 
-class A2CConfig(OnPolicyConfig):
+class A2CConfig(TwoStreamConfig):
     name: Literal["a2c"] = "a2c"
     n_steps: int = Field(5, ge=1)
     """Steps per env in each rollout: the n of the n-step returns."""
@@ -62,25 +63,32 @@ def a2c_loss(
     cfg: A2CConfig,
 ) -> dict[str, torch.Tensor]:
     """The loss terms on one rollout. ``logp``, ``entropy``, ``value``: (T, N) from the current
-    network at ``rollout.obs`` / ``rollout.actions``; steps with ``rollout.valid`` False count nowhere.
+    network at ``rollout.obs`` / ``rollout.actions`` (``value`` (T, N, 2) with two value heads);
+    steps with ``rollout.valid`` False count nowhere.
     The total is loss_policy + vf_coef * loss_value + ent_coef * loss_entropy."""
     valid = rollout.valid
-    adv, ret = gae(
-        rollout.rewards,
-        rollout.values,
-        rollout.next_values,
-        rollout.terminated,
-        rollout.truncated,
-        cfg.gamma,
-        cfg.gae_lambda,
-    )
+    adv, ret, old_values = stream_advantages(rollout, cfg, cfg.gae_lambda)
     if cfg.normalize_advantage:
         adv = masked_standardize(adv, valid)
+    loss_policy = -masked_mean(adv.detach() * logp, valid)
+    loss_entropy = -masked_mean(entropy, valid)
+    if old_values is None:
+        return {
+            "loss_policy": loss_policy,
+            "loss_value": masked_mean((ret.detach() - value).pow(2), valid),
+            "loss_entropy": loss_entropy,
+            "explained_variance": explained_variance(rollout.values, ret, valid),
+        }
+    sq = (ret.detach() - value).pow(2)
+    value1, value2 = masked_mean(sq[..., 0], valid), masked_mean(sq[..., 1], valid)
     return {
-        "loss_policy": -masked_mean(adv.detach() * logp, valid),
-        "loss_value": masked_mean((ret.detach() - value).pow(2), valid),
-        "loss_entropy": -masked_mean(entropy, valid),
-        "explained_variance": explained_variance(rollout.values, ret, valid),
+        "loss_policy": loss_policy,
+        "loss_value": value1 + value2,
+        "loss_entropy": loss_entropy,
+        "explained_variance": explained_variance(old_values[..., 0], ret[..., 0], valid),
+        "loss_value1": value1,
+        "loss_value2": value2,
+        "explained_variance2": explained_variance(old_values[..., 1], ret[..., 1], valid),
     }
 
 
@@ -93,7 +101,9 @@ class A2C(Algorithm):
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: A2CConfig = cfg
         # PPO's separate actor and critic MLPs (it reads cfg.net and cfg.log_std_init only)
-        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init).to(device)
+        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init, cfg.value_heads).to(
+            device
+        )
         self.params = list(self.policy.parameters())
         self.optimizer: torch.optim.Optimizer
         if cfg.optimizer == "rmsprop":
@@ -120,7 +130,7 @@ class A2C(Algorithm):
         logp, entropy = self.policy.logp_entropy(
             pi, rollout.actions.reshape(T * N, *rollout.actions.shape[2:])
         )
-        terms = a2c_loss(rollout, logp.view(T, N), entropy.view(T, N), value.view(T, N), cfg)
+        terms = a2c_loss(rollout, logp.view(T, N), entropy.view(T, N), value.view(T, N, -1).squeeze(-1), cfg)
         loss = terms["loss_policy"] + cfg.vf_coef * terms["loss_value"] + cfg.ent_coef * terms["loss_entropy"]
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()

@@ -3,6 +3,11 @@
 Clipped surrogate objective, GAE advantages, optional clipped value loss, entropy bonus, advantage
 normalisation, global gradient clipping and linearly annealed learning rate / clip range.
 Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
+
+Two reward streams (``value_heads`` 2, Burda et al. 2018, https://arxiv.org/abs/1810.12894): the
+rollout's ``rewards2`` gets its own value head and its own discount (``rollout.gamma2``) and its
+returns run on across episode ends; the policy follows A = adv_coef * A1 + adv_coef2 * A2
+(``returns.two_stream_gae``) and both heads learn, loss_value = loss_value1 + loss_value2.
 """
 
 from __future__ import annotations
@@ -18,10 +23,63 @@ from rlstudy.algos.base import Algorithm
 from rlstudy.config.schema import OnPolicyConfig, Schedule, check_schedule
 from rlstudy.data.rollout import Rollout
 from rlstudy.nets.actor_critic import ActorCritic
-from rlstudy.returns import gae
+from rlstudy.returns import gae, two_stream_gae
 
 
-class PPOConfig(OnPolicyConfig):
+class TwoStreamConfig(OnPolicyConfig):
+    """The actor-critic learners' option of a second reward stream with its own value head."""
+
+    value_heads: int = Field(1, ge=1, le=2)
+    """2: learn the rollout's second reward stream (``rewards2``, returns not cut at episode ends)
+    with a second value head. Set by the config loader: 2 exactly when the trainer hands the learner
+    a second stream (a non-episodic bonus reward, ``config/load.py``), else 1."""
+    adv_coef: float = Field(2.0, ge=0.0)
+    """With two value heads: weight of the first (the env's) stream's advantage (Burda et al.: 2)."""
+    adv_coef2: float = Field(1.0, ge=0.0)
+    """With two value heads: weight of the second stream's advantage (Burda et al.: 1)."""
+
+
+def stream_advantages(
+    rollout: Rollout, cfg: TwoStreamConfig, lam: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """(advantages, value targets (T, N) or, with two heads, (T, N, 2), the old values alike)."""
+    if rollout.streams != cfg.value_heads:
+        raise ValueError(
+            f"{cfg.name} has {cfg.value_heads} value head(s) but the rollout holds {rollout.streams} "
+            "reward stream(s); the config loader sets algo.value_heads to match"
+        )
+    if cfg.value_heads == 1:
+        adv, ret = gae(
+            rollout.rewards,
+            rollout.values,
+            rollout.next_values,
+            rollout.terminated,
+            rollout.truncated,
+            cfg.gamma,
+            lam,
+        )
+        return adv, ret, None
+    rewards2, values2, next_values2 = rollout.second_stream()
+    adv, ret1, ret2 = two_stream_gae(
+        rollout.rewards,
+        rollout.values,
+        rollout.next_values,
+        rollout.terminated,
+        rollout.truncated,
+        cfg.gamma,
+        rewards2,
+        values2,
+        next_values2,
+        rollout.valid,
+        rollout.gamma2,
+        lam,
+        cfg.adv_coef,
+        cfg.adv_coef2,
+    )
+    return adv, torch.stack([ret1, ret2], -1), torch.stack([rollout.values, values2], -1)
+
+
+class PPOConfig(TwoStreamConfig):
     name: Literal["ppo"] = "ppo"
     epochs: int = Field(10, ge=1)
     """Passes over each rollout."""
@@ -63,17 +121,22 @@ def ppo_loss(
     clip_value: float | None,
     diagnostics: bool = True,
 ) -> dict[str, torch.Tensor]:
-    """The loss terms on a minibatch, all (B,) inputs. The total is policy + vf_coef*value + ent_coef*entropy.
+    """The loss terms on a minibatch, all (B,) inputs (``value``, ``old_value``, ``ret``: (B, 2) with
+    two value heads, whose losses add up). The total is policy + vf_coef*value + ent_coef*entropy.
     ``diagnostics`` adds approx_kl (the k3 estimator, http://joschu.net/blog/kl-approx.html) and clip_fraction."""
     log_ratio = new_logp - old_logp
     ratio = log_ratio.exp()
     policy = -torch.min(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean()
     if clip_value is None:
-        value_loss = (ret - value).pow(2).mean()
+        sq = (ret - value).pow(2)
     else:
         clipped = old_value + (value - old_value).clamp(-clip_value, clip_value)
-        value_loss = torch.max((ret - value).pow(2), (ret - clipped).pow(2)).mean()
+        sq = torch.max((ret - value).pow(2), (ret - clipped).pow(2))
+    per_head = sq.mean(0) if sq.dim() > 1 else None
+    value_loss = sq.mean() if per_head is None else per_head.sum()
     terms = {"loss_policy": policy, "loss_value": value_loss, "loss_entropy": -entropy.mean()}
+    if per_head is not None:
+        terms["loss_value1"], terms["loss_value2"] = per_head[0], per_head[1]
     if diagnostics:
         with torch.no_grad():
             terms["approx_kl"] = ((ratio - 1.0) - log_ratio).mean()
@@ -89,7 +152,9 @@ class PPO(Algorithm):
     def __init__(self, cfg: PPOConfig, obs_space, action_space, device, total_steps) -> None:
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: PPOConfig = cfg
-        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init).to(device)
+        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init, cfg.value_heads).to(
+            device
+        )
         self.params = list(self.policy.parameters())
         self.optimizer = self.adam(self.params, cfg)
 
@@ -105,19 +170,12 @@ class PPO(Algorithm):
         cfg = self.cfg
         lr, clip = self.scheduled(cfg.lr), self.scheduled(cfg.clip)
         self.set_lr(self.optimizer, lr)
-        adv, ret = gae(
-            rollout.rewards,
-            rollout.values,
-            rollout.next_values,
-            rollout.terminated,
-            rollout.truncated,
-            cfg.gamma,
-            cfg.gae_lambda,
-        )
+        adv, ret, old_values2 = stream_advantages(rollout, cfg, cfg.gae_lambda)
         valid = rollout.valid.reshape(-1)
         flat = lambda x: x.reshape(-1, *x.shape[2:])[valid]  # noqa: E731
         obs, actions, old_logp = flat(rollout.obs), flat(rollout.actions), flat(rollout.logp)
-        old_values, adv, ret = flat(rollout.values), flat(adv), flat(ret)
+        old_values = flat(rollout.values if old_values2 is None else old_values2)
+        adv, ret = flat(adv), flat(ret)
         n = obs.shape[0]
         data = (obs, actions, old_logp, old_values, adv, ret)
         sums: dict[str, torch.Tensor] = {}
@@ -159,8 +217,14 @@ class PPO(Algorithm):
             if stop:
                 break
         out = self.finite({k: v / count for k, v in sums.items()}) if count else {}
-        var_ret = ret.var()
-        out["explained_variance"] = float(1.0 - (ret - old_values).var() / var_ret) if var_ret > 0 else 0.0
+        for suffix, (r, v) in (
+            {"": (ret, old_values)}
+            if ret.dim() == 1
+            else {"": (ret[:, 0], old_values[:, 0]), "2": (ret[:, 1], old_values[:, 1])}
+        ).items():
+            var_ret = r.var()
+            ev = float(1.0 - (r - v).var() / var_ret) if var_ret > 0 else 0.0
+            out[f"explained_variance{suffix}"] = ev
         out["lr"] = lr
         return out
 

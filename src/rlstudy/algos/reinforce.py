@@ -12,6 +12,11 @@ the tail of G_t is V(s_{t+1}) when there is a baseline, and 0 without one (pure 
 rollout: the cut episode's first steps then see a short return, so ``n_steps`` defaults to a length
 that holds several whole CartPole episodes while they are short). A termination always ends G_t with 0.
 One gradient step per rollout (the estimator is on-policy; reusing the data would bias it).
+
+A second reward stream (the rollout's ``rewards2``, whose returns do not stop at episode ends) adds
+its Monte-Carlo return G2_t = sum_k gamma2^k r2_{t+k} to the end of the rollout (no episode cut,
+autoreset steps skipped, tail 0: REINFORCE has one value head, which keeps learning the first
+stream's return only) to the weight: G_t - b(s_t) + G2_t.
 Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
 """
 
@@ -27,7 +32,7 @@ from rlstudy.algos.base import Algorithm
 from rlstudy.config.schema import OnPolicyConfig
 from rlstudy.data.rollout import Rollout
 from rlstudy.nets.actor_critic import ActorCritic
-from rlstudy.returns import discounted
+from rlstudy.returns import discounted, gae_continuing
 
 
 class ReinforceConfig(OnPolicyConfig):
@@ -90,6 +95,9 @@ def reinforce_loss(
     tail = rollout.next_values if cfg.baseline else None  # bootstrap cut episodes only with a baseline
     ret = discounted(rollout.rewards, rollout.terminated, rollout.truncated, cfg.gamma, next_values=tail)
     weight = ret - rollout.values if cfg.baseline else ret  # G_t - b(s_t), b from the acting network
+    if rollout.rewards2 is not None:  # a second stream: its return, not cut at episode ends, no tail
+        zeros = torch.zeros_like(rollout.rewards2)
+        weight = weight + gae_continuing(rollout.rewards2, zeros, zeros, valid, rollout.gamma2, 1.0)[0]
     if cfg.normalize_returns:
         weight = masked_standardize(weight, valid)
     terms = {

@@ -143,14 +143,17 @@ def validate(data: dict[str, Any]) -> RunConfig:
     check_keys(algo, algo_cls, "algo")
     for section, model in SECTIONS.items():
         check_keys(data.get(section, {}), model, section)
-    try:
-        algo_cfg = algo_cls.model_validate(algo)
-    except ValidationError as e:
-        raise ConfigError(_format_error(e, "algo")) from None
     raw_im = data.get("intrinsic")
     if raw_im is not None and not isinstance(raw_im, dict):
         raise ConfigError("intrinsic must be a mapping such as {name: rnd}, or set --im NAME")
     im_cfg = parse_intrinsic(raw_im)
+    if "value_heads" in algo_cls.model_fields:  # derived: a second head for a second reward stream
+        two = ALGORITHMS[name].on_policy and im_cfg.name != "none" and not im_cfg.episodic
+        algo["value_heads"] = 2 if two else 1
+    try:
+        algo_cfg = algo_cls.model_validate(algo)
+    except ValidationError as e:
+        raise ConfigError(_format_error(e, "algo")) from None
     check_pairing(ALGORITHMS[name].on_policy, algo_cfg, im_cfg)
     rest = {k: v for k, v in data.items() if k not in ("algo", "intrinsic")}
     try:
@@ -162,9 +165,11 @@ def validate(data: dict[str, Any]) -> RunConfig:
 def check_pairing(on_policy: bool, algo: Any, im: Any) -> None:
     """Refuse learner x intrinsic-method settings the trainer cannot do right (one line each).
 
-    On-policy learners have one value head, so they learn the combined reward with episodic returns
-    (``intrinsic.episodic: true``, as the thesis); RND's non-episodic intrinsic return needs a second
-    value head, which they do not have yet. n-step targets are summed when stored (``data/nstep.py``),
+    On-policy learners take either ``episodic`` value: true, one value head learns the combined reward
+    (as the thesis); false (RND's default), the intrinsic reward is a second reward stream whose
+    returns run on across episode ends, which PPO and A2C learn with a second value head
+    (``algo.value_heads``, set to 2 by ``validate``) and REINFORCE adds as a Monte-Carlo return to the
+    end of the rollout (``algos/reinforce.py``). n-step targets are summed when stored (``data/nstep.py``),
     so an intrinsic reward computed at sample time cannot enter them: IM needs ``algo.n_step: 1``.
     Off-policy learners take either ``episodic`` value: their TD target bootstraps the combined reward
     as it does the extrinsic one (a termination cuts it), and ``episodic`` only decides whether the
@@ -172,11 +177,6 @@ def check_pairing(on_policy: bool, algo: Any, im: Any) -> None:
     """
     if im.name == "none":
         return
-    if on_policy and not im.episodic:
-        raise ConfigError(
-            f"intrinsic.episodic=false needs a second value head for the intrinsic return, which "
-            f"{algo.name} does not have; set intrinsic.episodic=true (one value head learns the combined reward)"
-        )
     if getattr(algo, "n_step", 1) > 1:
         raise ConfigError(
             f"algo.n_step={algo.n_step} with intrinsic.name={im.name}: n-step sums are built when transitions "

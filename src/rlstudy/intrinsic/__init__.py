@@ -19,7 +19,7 @@ from rlstudy.errors import ConfigError, did_you_mean
 from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, NoIntrinsicConfig
 from rlstudy.intrinsic.curiosity import Curiosity, CuriosityConfig
 from rlstudy.intrinsic.empowerment import Empowerment, EmpowermentConfig
-from rlstudy.intrinsic.normalize import IntrinsicReturnNormalizer, combine_rewards
+from rlstudy.intrinsic.normalize import IntrinsicReturnNormalizer, combine_rewards, scale_intrinsic
 from rlstudy.intrinsic.rnd import RND, RNDConfig
 
 INTRINSIC: dict[str, tuple[type[IntrinsicMethodConfig], type[IntrinsicReward] | None]] = {
@@ -85,4 +85,5 @@ __all__ = [
     "combine_rewards",
     "make_intrinsic",
     "parse_intrinsic",
+    "scale_intrinsic",
 ]

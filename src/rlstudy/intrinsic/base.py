@@ -42,10 +42,14 @@ class IntrinsicMethodConfig(Strict):
     """Divide the intrinsic reward by the running std of its discounted return, per env along time
     (Burda et al. 2018, https://arxiv.org/abs/1810.12894, section 2.4)."""
     episodic: bool = True
-    """Intrinsic returns stop at episode ends (one value head learns the combined reward, as the
-    thesis). False: the normaliser's intrinsic return runs on across episodes (RND's choice); on-policy
-    learners refuse it for now (it needs a second value head), off-policy ones bootstrap the combined
-    reward through their one TD target either way (``config/load.py``, ``check_pairing``)."""
+    """Intrinsic returns stop at episode ends: on-policy learners learn the combined reward
+    r_ext + coef * r_int / scale with one value head, as the thesis. False (RND's choice, Burda et al.
+    2018): the normaliser's intrinsic return runs on across episodes, and on-policy learners get the
+    intrinsic reward as a second reward stream whose returns ignore episode ends, discounted by
+    ``gamma``: PPO and A2C learn it with a second value head (advantage algo.adv_coef * A_ext +
+    algo.adv_coef2 * A_int, 2 and 1 by default), REINFORCE adds its Monte-Carlo return to the end of
+    the rollout. Off-policy learners bootstrap the combined reward through their one TD target either
+    way (``config/load.py``, ``check_pairing``)."""
     gamma: float = Field(0.99, ge=0.0, le=1.0)
     """Discount of the intrinsic return (its normaliser and its value head)."""
     lr: float = Field(1e-3, gt=0.0)

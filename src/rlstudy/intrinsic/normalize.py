@@ -75,4 +75,10 @@ def combine_rewards(
     """
     if r_ext.shape != r_int.shape:
         raise ValueError(f"r_ext {tuple(r_ext.shape)} and r_int {tuple(r_int.shape)} differ in shape")
-    return r_ext + coef * r_int / scale
+    return r_ext + scale_intrinsic(r_int, coef, scale)
+
+
+def scale_intrinsic(r_int: torch.Tensor, coef: float, scale: float | torch.Tensor = 1.0) -> torch.Tensor:
+    """coef * r_int / scale: the intrinsic part of ``combine_rewards``, alone when a learner keeps it
+    as a second reward stream (``intrinsic.episodic: false`` on PPO, A2C and REINFORCE)."""
+    return coef * r_int / scale

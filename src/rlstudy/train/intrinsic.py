@@ -6,8 +6,10 @@ from the same batch, and hands the batch on: the learner then reads ``rewards`` 
 exists (ARCHITECTURE.md, Trainer).
 
   on-policy   after a rollout is collected: r_int (T, N) for every step, the per-env normaliser
-              advanced along time over it, rewards = r_ext + coef(t) * r_int / scale, one module
-              update on the rollout; then the learner's update.
+              advanced along time over it, rewards = r_ext + coef(t) * r_int / scale (episodic), or
+              with ``intrinsic.episodic: false`` two streams, rewards = r_ext and rewards2 =
+              coef(t) * r_int / scale (returns not cut at episode ends); one module update on the
+              rollout; then the learner's update.
   off-policy  at every vector step r_int (N,) of the collected step, for logging (intrinsic_return)
               and to advance the same normaliser along time; at every sampled batch r_int (B,)
               afresh from the module as it is now (never stale), combined with the scale of that
@@ -28,7 +30,13 @@ from rlstudy.algos.base import NonFiniteError
 from rlstudy.config.schema import schedule_at
 from rlstudy.data.replay import Transitions
 from rlstudy.data.rollout import Rollout
-from rlstudy.intrinsic import IMBatch, IntrinsicReturnNormalizer, IntrinsicReward, combine_rewards
+from rlstudy.intrinsic import (
+    IMBatch,
+    IntrinsicReturnNormalizer,
+    IntrinsicReward,
+    combine_rewards,
+    scale_intrinsic,
+)
 from rlstudy.intrinsic.base import IntrinsicMethodConfig
 from rlstudy.train.collect import Step
 
@@ -62,15 +70,26 @@ class IntrinsicStage:
         return 1.0 if self.norm is None else self.norm.scale()
 
     # --- on-policy -------------------------------------------------------------------------------
+    @property
+    def streams(self) -> int:
+        """Reward streams an on-policy learner gets: 1 (combined) when episodic, else 2."""
+        return 1 if self.cfg.episodic else 2
+
     def rollout(self, r: Rollout, progress_remaining: float) -> dict[str, float]:
-        """Fill ``r.intrinsic`` and the combined ``r.rewards``, then train the module on the rollout."""
+        """Fill ``r.intrinsic`` and the learner's rewards, then train the module on the rollout:
+        one stream, ``r.rewards`` combined; two (non-episodic), ``r.rewards`` extrinsic and
+        ``r.rewards2`` the scaled intrinsic reward."""
         batch = IMBatch(r.obs, r.actions, r.next_obs, r.raw_obs, r.raw_next_obs, r.valid)
         r_int = self.module.reward(batch)
         r.intrinsic.copy_(r_int)
         if self.norm is not None:
             self.norm.update(r_int, r.terminated | r.truncated, r.valid)
         coef, scale = self.coef(progress_remaining), self.scale()
-        r.rewards.copy_(combined_rewards(r.extrinsic, r_int, coef, scale))
+        if r.rewards2 is None:
+            r.rewards.copy_(combined_rewards(r.extrinsic, r_int, coef, scale))
+        else:
+            r.rewards.copy_(r.extrinsic)
+            r.rewards2.copy_(scale_intrinsic(r_int, coef, scale))
         terms = self.module.update(batch)
         return self._terms(terms, r_int[r.valid], scale)
 

@@ -135,6 +135,8 @@ class Trainer:
                 act_dtype,
                 agent.device,
                 raw=agent.obs_norm is not None and agent.intrinsic is not None,
+                streams=1 if self.im is None else self.im.streams,
+                gamma2=cfg.intrinsic.gamma,
             )
         else:
             assert isinstance(cfg.algo, OffPolicyConfig)
@@ -256,6 +258,8 @@ class Trainer:
             r.actions[t] = s.actions
             r.logp[t] = s.extras["logp"]
             r.values[t] = s.extras["value"]
+            if r.values2 is not None and "value2" in s.extras:  # a second value head
+                r.values2[t] = s.extras["value2"]
             r.extrinsic[t] = s.rewards
             r.terminated[t] = s.terminated
             r.truncated[t] = s.truncated
@@ -266,7 +270,11 @@ class Trainer:
             r.raw_next_obs[-1] = self.collector.raw_obs
         if self.action_counts.numel():
             self.action_counts += torch.bincount(r.actions[r.valid], minlength=self.action_counts.numel())
-        r.finish(self.algo.value(self.collector.obs))  # type: ignore[attr-defined]
+        last = self.algo.value(self.collector.obs)  # type: ignore[attr-defined]
+        if last.dim() == 2:  # (N, 2): both value heads bootstrap the rollout end
+            r.finish(last[:, 0], last[:, 1])
+        else:
+            r.finish(last)
         im_terms: dict[str, float] = {}
         if self.im is None:
             r.rewards.copy_(r.extrinsic)
