@@ -151,7 +151,7 @@ def test_unbounded_box_is_refused() -> None:
 
 def actor_loss(algo: Any, b: Transitions) -> torch.Tensor:
     if isinstance(algo, SAC) or algo.name == "sac_discrete":
-        out = algo.actor_terms(b, algo.alpha)
+        out = algo.actor_terms(b, algo.temperature.alpha)
         terms = out[0] if isinstance(out, tuple) else out
     else:
         terms = algo.actor_terms(b)
@@ -160,7 +160,7 @@ def actor_loss(algo: Any, b: Transitions) -> torch.Tensor:
 
 def critic_loss(algo: Any, b: Transitions) -> torch.Tensor:
     if isinstance(algo, SAC) or algo.name == "sac_discrete":
-        return algo.critic_terms(b, algo.alpha)["loss_critic"]
+        return algo.critic_terms(b, algo.temperature.alpha)["loss_critic"]
     return algo.critic_terms(b)["loss_critic"]
 
 
@@ -191,8 +191,9 @@ def test_critic_loss_puts_no_gradient_into_the_actor(name: str) -> None:
     critic_loss(algo, b).backward()
     assert no_grad_in(algo.actor_params)
     assert not no_grad_in(algo.critic_params)
-    if getattr(algo, "alpha_optimizer", None) is not None:
-        assert algo.log_alpha.grad is None or algo.log_alpha.grad == 0  # alpha is a constant here
+    if hasattr(algo, "temperature") and algo.temperature.learned:
+        log_alpha = algo.temperature.log_alpha
+        assert log_alpha.grad is None or log_alpha.grad == 0  # alpha is a constant here
 
 
 # --- target networks ---------------------------------------------------------------------------------
@@ -263,13 +264,13 @@ def test_sac_auto_alpha_moves_towards_the_target_entropy(log_std: float, directi
         algo.actor.mean.weight.zero_()
         algo.actor.mean.bias.zero_()
     b = batch()
-    _, logp = algo.actor_terms(b, algo.alpha)
+    _, logp = algo.actor_terms(b, algo.temperature.alpha)
     entropy = -float(logp.detach().mean())
     # log_std -10: far below the target -dim(A); log_std 0 (std 1): above it
     assert (entropy < algo.target_entropy) == (direction > 0)
-    before = float(algo.log_alpha.detach())
+    before = float(algo.temperature.log_alpha.detach())
     out = algo.update(b)
-    assert (float(algo.log_alpha.detach()) - before) * direction > 0
+    assert (float(algo.temperature.log_alpha.detach()) - before) * direction > 0
     assert out["alpha"] == pytest.approx(np.exp(before))
 
 
@@ -290,7 +291,7 @@ def test_sac_soft_target_does_not_depend_on_the_action_bounds() -> None:
         b = batch()
         b.actions = bound * b.actions.clamp(-1.0, 1.0)  # the same actions in [-1, 1] units
         torch.manual_seed(1)
-        losses.append(algo.critic_terms(b, algo.alpha)["loss_critic"])
+        losses.append(algo.critic_terms(b, algo.temperature.alpha)["loss_critic"])
         torch.manual_seed(1)
         logps.append(algo.actor.sample(b.obs)[1])
     torch.testing.assert_close(logps[0], logps[1])
@@ -300,9 +301,9 @@ def test_sac_soft_target_does_not_depend_on_the_action_bounds() -> None:
 def test_sac_fixed_alpha_has_no_temperature_optimizer() -> None:
     algo: Any = make("sac", alpha=0.2)
     assert "alpha" not in algo.optimizers()
-    before = float(algo.log_alpha.detach())
+    before = float(algo.temperature.log_alpha.detach())
     out = algo.update(batch())
-    assert out["alpha"] == pytest.approx(0.2) and float(algo.log_alpha.detach()) == before
+    assert out["alpha"] == pytest.approx(0.2) and float(algo.temperature.log_alpha.detach()) == before
 
 
 def test_sac_discrete_auto_alpha_moves_towards_the_target_entropy() -> None:
@@ -311,9 +312,9 @@ def test_sac_discrete_auto_alpha_moves_towards_the_target_entropy() -> None:
         last = algo.policy.advantage
         last.weight.zero_()
         last.bias.copy_(torch.tensor([20.0, 0.0, 0.0]))
-    before = float(algo.log_alpha.detach())
+    before = float(algo.temperature.log_alpha.detach())
     algo.update(batch(discrete=True))
-    assert float(algo.log_alpha.detach()) > before
+    assert float(algo.temperature.log_alpha.detach()) > before
 
 
 # --- state -------------------------------------------------------------------------------------------
@@ -329,8 +330,8 @@ def roundtrip(state: dict[str, Any]) -> dict[str, Any]:
 
 def every_tensor(algo: Algorithm) -> list[torch.Tensor]:
     out = [t for m in algo.modules().values() for t in m.state_dict().values()]
-    if hasattr(algo, "log_alpha"):
-        out.append(algo.log_alpha.detach())
+    if hasattr(algo, "temperature"):
+        out.append(algo.temperature.log_alpha.detach())
     return out
 
 
@@ -368,6 +369,46 @@ def test_state_dict_roundtrip_reproduces_the_next_update_bit_for_bit(name: str, 
         for i in sa:
             for key in sa[i]:
                 assert torch.equal(torch.as_tensor(sa[i][key]), torch.as_tensor(sb[i][key]))
+
+
+# The checkpoint layout of every off-policy actor-critic, as it was before DDPG/TD3 and the two SACs
+# shared their parts (algos/deterministic.py, algos/base.py Temperature): old checkpoints keep loading.
+LAYOUT = {
+    ("ddpg", "gaussian"): (
+        ["actor", "critic", "actor_target", "critic_target"],
+        ["actor", "critic"],
+        ["noise"],
+    ),
+    ("td3", "gaussian"): (
+        ["actor", "critic", "actor_target", "critic_target"],
+        ["actor", "critic"],
+        ["critic_updates", "last_actor_loss", "noise"],
+    ),
+    ("sac", "auto"): (["actor", "critic", "critic_target"], ["actor", "critic", "alpha"], ["log_alpha"]),
+    ("sac", 0.2): (["actor", "critic", "critic_target"], ["actor", "critic"], ["log_alpha"]),
+    ("sac_discrete", "auto"): (
+        ["policy", "q1", "q2", "q1_target", "q2_target"],
+        ["actor", "critic", "alpha"],
+        ["log_alpha", "updates"],
+    ),
+    ("sac_discrete", 0.2): (
+        ["policy", "q1", "q2", "q1_target", "q2_target"],
+        ["actor", "critic"],
+        ["log_alpha", "updates"],
+    ),
+}
+
+
+@pytest.mark.parametrize(("name", "setting"), list(LAYOUT))
+def test_checkpoint_layout_is_unchanged(name: str, setting: Any) -> None:
+    algo = make(name, **({"alpha": setting} if name.startswith("sac") else {"noise": setting}))
+    state = algo.state_dict()
+    nets, optim, extra = LAYOUT[(name, setting)]
+    assert (list(state["nets"]), list(state["optim"]), list(state["extra"])) == (nets, optim, extra)
+    if name.startswith("sac"):  # log alpha: a () tensor, the optimizer's (flat) parameter when learned
+        assert state["extra"]["log_alpha"].shape == ()
+        alpha = 1.0 if setting == "auto" else setting
+        assert float(state["extra"]["log_alpha"].exp()) == pytest.approx(alpha)
 
 
 def test_nan_reward_stops_training_with_the_term_named() -> None:

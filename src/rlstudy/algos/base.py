@@ -177,3 +177,70 @@ class Algorithm(ABC):
         self.global_step = int(state["counters"]["global_step"])
         self.episodes = int(state["counters"]["episodes"])
         self.load_extra_state(state.get("extra", {}))
+
+
+def lr_or_default(lr: float | str | None, default: float | str) -> float | str:
+    """A network's own learning-rate schedule (``actor_lr``, ``alpha_lr``), else the algorithm's ``lr``."""
+    return default if lr is None else lr
+
+
+def gradient_step(
+    optimizer: torch.optim.Optimizer, loss: torch.Tensor, lr: float, max_norm: float | None
+) -> torch.Tensor:
+    """One step on ``loss`` at learning rate ``lr``: zero the gradients, backpropagate, clip the global
+    gradient norm of the optimizer's parameters (when ``max_norm`` is set) and step; returns the
+    pre-clip norm."""
+    Algorithm.set_lr(optimizer, lr)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    return Algorithm.clip_and_step(optimizer, params, max_norm)
+
+
+class Temperature:
+    """The entropy temperature alpha of SAC, for Box and Discrete actions alike: a fixed value, or, with
+    ``alpha = "auto"``, log alpha learned by an Adam of its own (Haarnoja et al. 2018b,
+    https://arxiv.org/abs/1812.05905) on the loss its algorithm defines. Checkpoints hold its
+    optimizer as ``optim.alpha`` and log alpha as ``extra.log_alpha``."""
+
+    def __init__(self, algo: Algorithm, alpha: float | str, alpha_init: float, alpha_lr: Any) -> None:
+        self.learned = alpha == "auto"
+        init = alpha_init if alpha == "auto" else float(alpha)
+        self.fixed = torch.tensor(init, device=algo.device)
+        self.log_alpha = torch.tensor(
+            math.log(max(init, 1e-30)), device=algo.device, requires_grad=self.learned
+        )
+        self.lr = lr_or_default(alpha_lr, algo.cfg.lr)
+        """The schedule of log alpha's learning rate (``alpha_lr``, else the algorithm's ``lr``)."""
+        self.optimizer = algo.adam([self.log_alpha], algo.cfg, lr=alpha_lr) if self.learned else None
+
+    @property
+    def alpha(self) -> torch.Tensor:
+        """The current temperature as a constant () tensor (no gradient, no host sync)."""
+        return self.log_alpha.detach().exp() if self.learned else self.fixed
+
+    def step(self, loss: torch.Tensor, lr: float) -> None:
+        """One Adam step of log alpha on the temperature loss, at learning rate ``lr``."""
+        assert self.optimizer is not None, "a fixed temperature does not learn"
+        Algorithm.set_lr(self.optimizer, lr)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {} if self.optimizer is None else {"alpha": self.optimizer}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"log_alpha": self.log_alpha.detach().clone()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if "log_alpha" in state:
+            with torch.no_grad():
+                self.log_alpha.copy_(state["log_alpha"])
+
+
+def check_temperature(v: float | str) -> float | str:
+    """The config check of SAC's ``alpha`` (both action kinds): "auto", or a fixed temperature >= 0."""
+    if not isinstance(v, str) and v < 0:
+        raise ValueError("the temperature must be >= 0 (or auto)")
+    return v

@@ -20,7 +20,6 @@ Humanoid-v5, bounds +-0.4 in 17 dims, -15.6 alpha per step) and make staying ali
 from __future__ import annotations
 
 import copy
-import math
 from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
@@ -28,7 +27,7 @@ import torch
 from pydantic import Field, field_validator
 from torch import nn
 
-from rlstudy.algos.base import Algorithm
+from rlstudy.algos.base import Algorithm, Temperature, check_temperature, gradient_step, lr_or_default
 from rlstudy.config.schema import ContinuousOffPolicyConfig, NetConfig, Schedule, check_schedule
 from rlstudy.data.replay import Transitions
 from rlstudy.errors import RLStudyError
@@ -53,12 +52,7 @@ class SACConfig(ContinuousOffPolicyConfig):
     target_entropy: float | Literal["auto"] = "auto"
     """auto: -dim(A); a number is an entropy of the squashed action in [-1, 1]^A, as SB3's."""
 
-    @field_validator("alpha")
-    @classmethod
-    def _positive_alpha(cls, v: float | str) -> float | str:
-        if not isinstance(v, str) and v < 0:
-            raise ValueError("the temperature must be >= 0 (or auto)")
-        return v
+    _positive_alpha = field_validator("alpha")(check_temperature)
 
     @field_validator("alpha_lr", mode="before")
     @classmethod
@@ -109,13 +103,7 @@ class SAC(Algorithm):
         self.critic_params = list(self.critic.parameters())
         self.actor_optimizer = self.adam(self.actor_params, cfg, lr=cfg.actor_lr)
         self.critic_optimizer = self.adam(self.critic_params, cfg)
-        self.auto_alpha = cfg.alpha == "auto"
-        init = cfg.alpha_init if cfg.alpha == "auto" else float(cfg.alpha)
-        self.fixed_alpha = torch.tensor(init, device=device)
-        self.log_alpha = torch.tensor(
-            math.log(max(init, 1e-30)), device=device, requires_grad=self.auto_alpha
-        )
-        self.alpha_optimizer = self.adam([self.log_alpha], cfg, lr=cfg.alpha_lr) if self.auto_alpha else None
+        self.temperature = Temperature(self, cfg.alpha, cfg.alpha_init, cfg.alpha_lr)  # alpha, its Adam
         if cfg.target_entropy == "auto":
             self.target_entropy = -float(self.actor.scale.numel())
         else:
@@ -127,11 +115,6 @@ class SAC(Algorithm):
         with torch.inference_mode():
             actions = self.actor.mode(obs) if deterministic else self.actor.sample(obs)[0]
         return actions, {}
-
-    @property
-    def alpha(self) -> torch.Tensor:
-        """The current temperature as a constant () tensor (no gradient, no host sync)."""
-        return self.log_alpha.detach().exp() if self.auto_alpha else self.fixed_alpha
 
     # --- the losses on a batch ------------------------------------------------------------------
     def critic_terms(self, batch: Transitions, alpha: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -154,26 +137,16 @@ class SAC(Algorithm):
 
     def update(self, batch: Transitions) -> dict[str, float]:
         cfg = self.cfg
-        self.set_lr(self.critic_optimizer, self.scheduled(cfg.lr))
-        self.set_lr(self.actor_optimizer, self.scheduled(cfg.lr if cfg.actor_lr is None else cfg.actor_lr))
-        alpha = self.alpha
+        alpha = self.temperature.alpha
         terms = self.critic_terms(batch, alpha)
-        self.critic_optimizer.zero_grad(set_to_none=True)
-        terms["loss_critic"].backward()
-        self.clip_and_step(self.critic_optimizer, self.critic_params, cfg.max_grad_norm)
+        gradient_step(self.critic_optimizer, terms["loss_critic"], self.scheduled(cfg.lr), cfg.max_grad_norm)
         actor, logp = self.actor_terms(batch, alpha)
-        self.actor_optimizer.zero_grad(set_to_none=True)
-        actor["loss_actor"].backward()
-        self.clip_and_step(self.actor_optimizer, self.actor_params, cfg.max_grad_norm)
+        actor_lr = self.scheduled(lr_or_default(cfg.actor_lr, cfg.lr))
+        gradient_step(self.actor_optimizer, actor["loss_actor"], actor_lr, cfg.max_grad_norm)
         terms.update(actor)
-        if self.alpha_optimizer is not None:
-            self.set_lr(
-                self.alpha_optimizer, self.scheduled(cfg.lr if cfg.alpha_lr is None else cfg.alpha_lr)
-            )
-            temperature = sac_alpha_loss(self.log_alpha, logp, self.target_entropy)
-            self.alpha_optimizer.zero_grad(set_to_none=True)
-            temperature["loss_alpha"].backward()
-            self.alpha_optimizer.step()
+        if self.temperature.learned:
+            temperature = sac_alpha_loss(self.temperature.log_alpha, logp, self.target_entropy)
+            self.temperature.step(temperature["loss_alpha"], self.scheduled(self.temperature.lr))
             terms.update(temperature)
         polyak(self.critic_target, self.critic, cfg.tau)
         terms["alpha"] = alpha
@@ -184,18 +157,14 @@ class SAC(Algorithm):
         return {"actor": self.actor, "critic": self.critic, "critic_target": self.critic_target}
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        out: dict[str, torch.optim.Optimizer] = {
+        return {
             "actor": self.actor_optimizer,
             "critic": self.critic_optimizer,
+            **self.temperature.optimizers(),
         }
-        if self.alpha_optimizer is not None:
-            out["alpha"] = self.alpha_optimizer
-        return out
 
     def extra_state(self) -> dict[str, Any]:
-        return {"log_alpha": self.log_alpha.detach().clone()}
+        return self.temperature.state_dict()
 
     def load_extra_state(self, state: dict[str, Any]) -> None:
-        if "log_alpha" in state:
-            with torch.no_grad():
-                self.log_alpha.copy_(state["log_alpha"])
+        self.temperature.load_state_dict(state)

@@ -22,7 +22,7 @@ import torch
 from pydantic import Field, field_validator
 from torch import nn
 
-from rlstudy.algos.base import Algorithm
+from rlstudy.algos.base import Algorithm, Temperature, check_temperature, gradient_step, lr_or_default
 from rlstudy.algos.dqn import QNetwork
 from rlstudy.config.schema import NetConfig, OffPolicyConfig, Schedule, check_schedule
 from rlstudy.data.replay import Transitions
@@ -61,12 +61,7 @@ class SACDiscreteConfig(OffPolicyConfig):
     target_entropy_scale: float = Field(0.98, gt=0.0, le=1.0)
     """auto: target entropy = this fraction of the maximum entropy log |A|."""
 
-    @field_validator("alpha")
-    @classmethod
-    def _positive_alpha(cls, v: float | str) -> float | str:
-        if not isinstance(v, str) and v < 0:
-            raise ValueError("the temperature must be >= 0 (or auto)")
-        return v
+    _positive_alpha = field_validator("alpha")(check_temperature)
 
     @field_validator("actor_lr", "alpha_lr", mode="before")
     @classmethod
@@ -118,13 +113,7 @@ class SACDiscrete(Algorithm):
         self.critic_params = list(self.q1.parameters()) + list(self.q2.parameters())
         self.actor_optimizer = self.adam(self.actor_params, cfg, lr=cfg.actor_lr)
         self.critic_optimizer = self.adam(self.critic_params, cfg)
-        self.auto_alpha = cfg.alpha == "auto"
-        init = cfg.alpha_init if cfg.alpha == "auto" else float(cfg.alpha)
-        self.fixed_alpha = torch.tensor(init, device=device)
-        self.log_alpha = torch.tensor(
-            math.log(max(init, 1e-30)), device=device, requires_grad=self.auto_alpha
-        )
-        self.alpha_optimizer = self.adam([self.log_alpha], cfg, lr=cfg.alpha_lr) if self.auto_alpha else None
+        self.temperature = Temperature(self, cfg.alpha, cfg.alpha_init, cfg.alpha_lr)  # alpha, its Adam
         self.target_entropy = cfg.target_entropy_scale * math.log(n)
         self.updates = 0
 
@@ -135,10 +124,6 @@ class SACDiscrete(Algorithm):
             logits = self.policy(obs)
             actions = logits.argmax(-1) if deterministic else categorical_sample(logits)
         return actions, {}
-
-    @property
-    def alpha(self) -> torch.Tensor:
-        return self.log_alpha.detach().exp() if self.auto_alpha else self.fixed_alpha
 
     # --- the losses on a batch ------------------------------------------------------------------
     def critic_terms(self, batch: Transitions, alpha: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -159,26 +144,18 @@ class SACDiscrete(Algorithm):
 
     def update(self, batch: Transitions) -> dict[str, float]:
         cfg = self.cfg
-        self.set_lr(self.critic_optimizer, self.scheduled(cfg.lr))
-        self.set_lr(self.actor_optimizer, self.scheduled(cfg.lr if cfg.actor_lr is None else cfg.actor_lr))
-        alpha = self.alpha
+        alpha = self.temperature.alpha
         terms = self.critic_terms(batch, alpha)
-        self.critic_optimizer.zero_grad(set_to_none=True)
-        terms["loss_critic"].backward()
-        self.clip_and_step(self.critic_optimizer, self.critic_params, cfg.max_grad_norm)
+        gradient_step(self.critic_optimizer, terms["loss_critic"], self.scheduled(cfg.lr), cfg.max_grad_norm)
         actor = self.actor_terms(batch, alpha)
-        self.actor_optimizer.zero_grad(set_to_none=True)
-        actor["loss_actor"].backward()
-        self.clip_and_step(self.actor_optimizer, self.actor_params, cfg.max_grad_norm)
+        actor_lr = self.scheduled(lr_or_default(cfg.actor_lr, cfg.lr))
+        gradient_step(self.actor_optimizer, actor["loss_actor"], actor_lr, cfg.max_grad_norm)
         terms.update(actor)
-        if self.alpha_optimizer is not None:
-            self.set_lr(
-                self.alpha_optimizer, self.scheduled(cfg.lr if cfg.alpha_lr is None else cfg.alpha_lr)
+        if self.temperature.learned:
+            temperature = sac_discrete_alpha_loss(
+                self.temperature.log_alpha, actor["entropy"], self.target_entropy
             )
-            temperature = sac_discrete_alpha_loss(self.log_alpha, actor["entropy"], self.target_entropy)
-            self.alpha_optimizer.zero_grad(set_to_none=True)
-            temperature["loss_alpha"].backward()
-            self.alpha_optimizer.step()
+            self.temperature.step(temperature["loss_alpha"], self.scheduled(self.temperature.lr))
             terms.update(temperature)
         self.updates += 1
         if self.updates % cfg.target_update_interval == 0:
@@ -198,19 +175,15 @@ class SACDiscrete(Algorithm):
         }
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        out: dict[str, torch.optim.Optimizer] = {
+        return {
             "actor": self.actor_optimizer,
             "critic": self.critic_optimizer,
+            **self.temperature.optimizers(),
         }
-        if self.alpha_optimizer is not None:
-            out["alpha"] = self.alpha_optimizer
-        return out
 
     def extra_state(self) -> dict[str, Any]:
-        return {"log_alpha": self.log_alpha.detach().clone(), "updates": self.updates}
+        return {**self.temperature.state_dict(), "updates": self.updates}
 
     def load_extra_state(self, state: dict[str, Any]) -> None:
-        if "log_alpha" in state:
-            with torch.no_grad():
-                self.log_alpha.copy_(state["log_alpha"])
+        self.temperature.load_state_dict(state)
         self.updates = int(state.get("updates", self.updates))

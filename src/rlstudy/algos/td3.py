@@ -13,7 +13,6 @@ Exploration as in DDPG: Gaussian (or Ornstein-Uhlenbeck) noise on mu(s), clipped
 
 from __future__ import annotations
 
-import copy
 from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
@@ -21,12 +20,12 @@ import torch
 from pydantic import Field
 from torch import nn
 
-from rlstudy.algos.base import Algorithm
-from rlstudy.algos.ddpg import ExplorationNoise
+from rlstudy.algos.base import Algorithm, gradient_step, lr_or_default
+from rlstudy.algos.ddpg import ddpg_actor_loss
+from rlstudy.algos.deterministic import DeterministicActorCritic
 from rlstudy.config.schema import DeterministicActorConfig
 from rlstudy.data.replay import Transitions
-from rlstudy.nets.heads import DeterministicActor, TwinQ, frozen
-from rlstudy.nets.target import polyak
+from rlstudy.nets.heads import TwinQ, frozen
 
 
 class TD3Config(DeterministicActorConfig):
@@ -45,12 +44,7 @@ def td3_critic_loss(q1: torch.Tensor, q2: torch.Tensor, target: torch.Tensor) ->
     return {"loss_critic": loss, "q1_mean": q1.detach().mean(), "q2_mean": q2.detach().mean()}
 
 
-def td3_actor_loss(q1_pi: torch.Tensor) -> dict[str, torch.Tensor]:
-    """-mean Q1(s, mu(s)), (B,) in (the critics frozen by the caller)."""
-    return {"loss_actor": -q1_pi.mean()}
-
-
-class TD3(Algorithm):
+class TD3(DeterministicActorCritic[TwinQ], Algorithm):
     name = "td3"
     on_policy = False
     config_cls: ClassVar = TD3Config
@@ -59,26 +53,11 @@ class TD3(Algorithm):
     def __init__(self, cfg: TD3Config, obs_space, action_space, device, total_steps) -> None:
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: TD3Config = cfg
-        self.actor = DeterministicActor(obs_space, action_space, cfg.net).to(device)
-        self.critic = TwinQ(obs_space, action_space, cfg.net).to(device)
-        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
-        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_params = list(self.actor.parameters())
-        self.critic_params = list(self.critic.parameters())
-        self.actor_optimizer = self.adam(self.actor_params, cfg, lr=cfg.actor_lr)
-        self.critic_optimizer = self.adam(self.critic_params, cfg)
-        self.noise = ExplorationNoise(cfg.noise, cfg.noise_std, cfg.ou_theta, cfg.ou_dt, self.actor.scale)
+        self.init_actor_critic(TwinQ, obs_space, action_space)  # mu, Q1 and Q2, their targets, Adams, noise
         self.critic_updates = 0
         self.last_actor_loss = torch.zeros((), device=device)
 
-    def act(
-        self, obs: torch.Tensor, deterministic: bool = False
-    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        with torch.inference_mode():
-            actions = self.actor(obs)
-            if not deterministic:
-                actions = (actions + self.noise(actions)).clamp(self.act_low, self.act_high)
-        return actions, {}
+    # act (mu(s) + noise), update_targets (Polyak), modules and optimizers: algos/deterministic.py
 
     # --- the losses on a batch ------------------------------------------------------------------
     def critic_terms(self, batch: Transitions) -> dict[str, torch.Tensor]:
@@ -98,43 +77,23 @@ class TD3(Algorithm):
 
     def actor_terms(self, batch: Transitions) -> dict[str, torch.Tensor]:
         with frozen(self.critic):
-            return td3_actor_loss(self.critic.q1(batch.obs, self.actor(batch.obs)))
-
-    def update_targets(self) -> None:
-        polyak(self.actor_target, self.actor, self.cfg.tau)
-        polyak(self.critic_target, self.critic, self.cfg.tau)
+            return ddpg_actor_loss(self.critic.q1(batch.obs, self.actor(batch.obs)))  # -mean Q1(s, mu(s))
 
     def update(self, batch: Transitions) -> dict[str, float]:
         cfg = self.cfg
-        self.set_lr(self.critic_optimizer, self.scheduled(cfg.lr))
-        self.set_lr(self.actor_optimizer, self.scheduled(cfg.lr if cfg.actor_lr is None else cfg.actor_lr))
         terms = self.critic_terms(batch)
-        self.critic_optimizer.zero_grad(set_to_none=True)
-        terms["loss_critic"].backward()
-        self.clip_and_step(self.critic_optimizer, self.critic_params, cfg.max_grad_norm)
+        gradient_step(self.critic_optimizer, terms["loss_critic"], self.scheduled(cfg.lr), cfg.max_grad_norm)
         self.critic_updates += 1
         if self.critic_updates % cfg.policy_delay == 0:
             actor = self.actor_terms(batch)
-            self.actor_optimizer.zero_grad(set_to_none=True)
-            actor["loss_actor"].backward()
-            self.clip_and_step(self.actor_optimizer, self.actor_params, cfg.max_grad_norm)
+            actor_lr = self.scheduled(lr_or_default(cfg.actor_lr, cfg.lr))
+            gradient_step(self.actor_optimizer, actor["loss_actor"], actor_lr, cfg.max_grad_norm)
             self.update_targets()
             self.last_actor_loss = actor["loss_actor"].detach()
         terms["loss_actor"] = self.last_actor_loss  # the latest actor loss, so every row has one
         return self.finite(terms)
 
-    # --- state ----------------------------------------------------------------------------------
-    def modules(self) -> dict[str, nn.Module]:
-        return {
-            "actor": self.actor,
-            "critic": self.critic,
-            "actor_target": self.actor_target,
-            "critic_target": self.critic_target,
-        }
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {"actor": self.actor_optimizer, "critic": self.critic_optimizer}
-
+    # --- state (nets and optimizers: algos/deterministic.py) -----------------------------------
     def extra_state(self) -> dict[str, Any]:
         return {
             "critic_updates": self.critic_updates,
