@@ -2,8 +2,9 @@
 default budget, process start included, then the final agent evaluated on 20 fresh episodes.
 
 For every (algo, env) pair and seed this runs the CLI in a subprocess and reports
-- wall time of the whole command, and the training time rlstudy logs (evaluation excluded), so
-  ``eval share = 1 - training / wall`` (process start counts against evaluation: an upper bound);
+- wall time of the whole command, the training time rlstudy logs (evaluation excluded), and the
+  start-up cost (the same command for 1 step without evaluation: imports, env and network creation,
+  the final checkpoint), so ``eval share = (wall - training - start-up) / wall``;
 - the final agent's mean return over 20 episodes (`rlstudy evaluate --json`, seeds no periodic
   evaluation used) against the env's threshold, and whether 2 of 3 seeds (DQN: 3 of 3) meet it.
 Targets: periodic evaluation costs at most 10% of a default run; the final agent is solved.
@@ -50,8 +51,19 @@ def default_budget(algo: str, env_id: str, overrides: list[str]) -> int:
     return build_config(algo, env_id, None, overrides, quiet=True).train.total_steps
 
 
+def startup_seconds(algo: str, env_id: str, folder: Path, overrides: list[str]) -> float:
+    """Wall time of the same command for one step without periodic evaluation."""
+    run = folder / f"{algo}-{env_id}-startup"
+    cmd = [rlstudy_bin(), "train", algo, env_id, "--steps", "1", "--run-dir", str(run), "--quiet"]
+    for o in [*overrides, "log.tensorboard=false", "train.eval_every=null"]:
+        cmd += ["--set", o]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return time.perf_counter() - t0
+
+
 def run_one(
-    algo: str, env_id: str, seed: int, steps: int, folder: Path, overrides: list[str]
+    algo: str, env_id: str, seed: int, steps: int, folder: Path, overrides: list[str], startup: float
 ) -> dict[str, Any]:
     run = folder / f"{algo}-{env_id}-s{seed}"
     cmd = [rlstudy_bin(), "train", algo, env_id, "--seed", str(seed), "--steps", str(steps)]
@@ -80,7 +92,8 @@ def run_one(
         "steps": int(meta["global_step"]),
         "wall_s": round(wall, 1),
         "train_s": round(train_s, 1),
-        "eval_share": round(1.0 - train_s / wall, 3),
+        "startup_s": round(startup, 1),
+        "eval_share": round(max(0.0, wall - train_s - startup) / wall, 3),
         "final_return": round(float(final), 1),
     }
 
@@ -98,8 +111,9 @@ def main(argv: list[str] | None = None) -> int:
         for pair in args.pairs:
             algo, env_id = pair.split(":")
             steps = int(default_budget(algo, env_id, args.overrides) * args.budget_scale)
+            startup = startup_seconds(algo, env_id, Path(tmp), args.overrides)
             for seed in args.seeds:
-                row = run_one(algo, env_id, seed, steps, Path(tmp), args.overrides)
+                row = run_one(algo, env_id, seed, steps, Path(tmp), args.overrides, startup)
                 print(json.dumps(row), flush=True)
                 rows.append(row)
     print("\n| algo | env | steps | wall s (median) | eval share (max) | final return per seed | solved |")

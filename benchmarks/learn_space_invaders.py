@@ -32,7 +32,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def random_score(agent: Any, games: int) -> tuple[float, float]:
-    envs = make_vec_env(agent.config.env, num_envs=min(5, games), training=False)
+    envs = make_vec_env(agent.config.env, num_envs=min(5, games))
     n = int(envs.single_action_space.n)
     gen = torch.Generator().manual_seed(0)
 

@@ -54,7 +54,7 @@ class Agent:
         self.device = resolve_device(config.train.device)
         seed_everything(config.train.seed)
         self.is_atari = is_atari(config.env.id)
-        self.envs = make_vec_env(config.env, seed=config.train.seed, training=True)
+        self.envs = make_vec_env(config.env, seed=config.train.seed)
         obs_space = self.envs.single_observation_space
         act_space = self.envs.single_action_space
         threads = config.train.torch_threads or auto_threads(is_image_space(obs_space))
@@ -109,7 +109,7 @@ class Agent:
         envs and torch's random streams are untouched) initialise the module's observation statistics."""
         assert self.intrinsic is not None
         seed = self.config.train.seed + INTRINSIC_SEED_OFFSET
-        envs = make_vec_env(self.config.env, seed=seed, training=True)
+        envs = make_vec_env(self.config.env, seed=seed)
         try:
             space = envs.action_space
             space.seed(seed)
@@ -203,7 +203,7 @@ class Agent:
         if self._eval_envs is None or self._eval_envs.num_envs != n:
             if self._eval_envs is not None:
                 self._eval_envs.close()
-            self._eval_envs = make_vec_env(eval_env_config(self.config.env), num_envs=n, training=False)
+            self._eval_envs = make_vec_env(eval_env_config(self.config.env), num_envs=n)
         if seed is None:
             seed = eval_seed(self.config.train.seed, 0)
 

@@ -94,9 +94,7 @@ def default_fps(cfg: EnvConfig, env: gym.Env) -> float:
 
 def _single_env(cfg: EnvConfig, render_mode: str) -> tuple[gym.vector.VectorEnv, gym.Env]:
     """The evaluation env built by the factory in Python sub-envs, and its one sub-env."""
-    envs = make_vec_env(
-        cfg.model_copy(update={"vectorization": "sync"}), num_envs=1, training=False, render_mode=render_mode
-    )
+    envs = make_vec_env(cfg.model_copy(update={"vectorization": "sync"}), num_envs=1, render_mode=render_mode)
     return envs, envs.envs[0]  # type: ignore[attr-defined]
 
 

@@ -66,14 +66,11 @@ def make_vec_env(
     cfg: EnvConfig,
     seed: int | None = None,
     num_envs: int | None = None,
-    training: bool = True,
     render_mode: str | None = None,
 ) -> gym.vector.VectorEnv:
-    """Build (and seed, when ``seed`` is given) the vector env described by ``cfg``.
-
-    ``training`` is kept for callers; both flavours are the same env now that life-loss terminations
-    are a training-only signal made by the collector.
-    """
+    """Build (and seed, when ``seed`` is given) the vector env described by ``cfg``. Training and
+    evaluation use the same env: the training-only signals (life-loss terminations, FIRE after a lost
+    life, reward clipping) are made by the collector."""
     check_env_id(cfg.id)
     n = num_envs or cfg.num_envs
     family = env_family(cfg.id)
