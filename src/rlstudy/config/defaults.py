@@ -29,10 +29,10 @@ ZOO_MUJOCO_TD3: dict[str, Any] = {
     "train": {"total_steps": 1_000_000, "eval_every": 50_000},
 }
 
-# Periodic evaluation of the classic-control defaults: 10 episodes every 25,000 steps keeps it under
-# 10% of a default run (20 episodes every 5,000 steps cost half of PPO's CartPole run:
-# benchmarks/bench_default_runs.py).
-CLASSIC_EVAL: dict[str, Any] = {"eval_every": 25_000, "eval_episodes": 10}
+# Periodic evaluation of the classic-control defaults: 10 episodes (on 10 envs at once) every 25,000
+# steps, to keep it near 10% of a default run (20 episodes every 5,000 steps cost half of PPO's
+# CartPole run: benchmarks/bench_default_runs.py).
+CLASSIC_EVAL: dict[str, Any] = {"eval_every": 25_000, "eval_episodes": 10, "eval_envs": 10}
 
 FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("ppo", "classic"): {
@@ -217,11 +217,15 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         "train": {"total_steps": 500_000, **CLASSIC_EVAL},
     },
     ("reinforce", "CartPole-v1"): {"train": {"total_steps": 300_000}},
-    # zoo dqn.yml CartPole-v1 (exploration_fraction 0.16 of its 5e4 steps = 8,000 steps)
+    # zoo dqn.yml CartPole-v1 (exploration_fraction 0.16 of its 5e4 steps = 8,000 steps), with the
+    # learning rate decayed linearly to 0 over the run: at the zoo's constant 2.3e-3 the agent solved
+    # CartPole and forgot it again (final 20-episode evaluations 175.8 / 500 / 500 over seeds 0-2 at
+    # 100k steps; decayed: 500 / 500 / 500; benchmarks/bench_default_runs.py). Not yet robust: at
+    # twice the budget seed 1 ends at 111.8 (388.2 with double DQN too).
     ("dqn", "CartPole-v1"): {
         "env": {"num_envs": 1},
         "algo": {
-            "lr": 2.3e-3,
+            "lr": "lin_2.3e-3",
             "batch_size": 64,
             "buffer_size": 100_000,
             "learning_starts": 1_000,
