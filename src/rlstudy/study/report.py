@@ -572,8 +572,13 @@ def _improvement(rep: Report, envs: list[str], done: list[CellData]) -> None:
         p = improvement(x, y)
         rows.append([algo, im, len(xs), n, (p[0], 3), _ci(p, 3)])
         side = "above" if p[1] > 0.5 else "below" if p[2] < 0.5 else "around"
+        head = f"For {algo}, P({im} > none) = {p[0]:.3f} (95% CI {_ci(p, 3)}) over {len(xs)} env(s)"
+        if n < 2:
+            sentences.append(head + "; with one seed there is no interval to compare.")
+            continue
         sentences.append(
-            f"For {algo}, P({im} > none) = {p[0]:.3f} (95% CI {_ci(p, 3)}) over {len(xs)} env(s): the interval "
+            head
+            + ": the interval "
             + (
                 "lies above 0.5."
                 if side == "above"
