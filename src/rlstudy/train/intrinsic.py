@@ -1,7 +1,7 @@
 """The trainer's intrinsic-motivation stage: every rollout or sampled batch passes through it.
 
 The stage asks the IM module for the intrinsic reward of each transition, combines it with the
-extrinsic reward (``combined_rewards``, the one place rewards are combined), lets the module learn
+extrinsic reward (``intrinsic.normalize.combine_rewards``, the one place rewards are combined), lets the module learn
 from the same batch, and hands the batch on: the learner then reads ``rewards`` and never knows IM
 exists (ARCHITECTURE.md, Trainer).
 
@@ -41,14 +41,6 @@ from rlstudy.intrinsic.base import IntrinsicMethodConfig
 from rlstudy.train.collect import Step
 
 
-def combined_rewards(
-    r_ext: torch.Tensor, r_int: torch.Tensor, coef: float, scale: float | torch.Tensor
-) -> torch.Tensor:
-    """What the learner learns from: r = r_ext + coef * r_int / scale (``combine_rewards``); the
-    trainer calls nothing else to mix extrinsic and intrinsic rewards."""
-    return combine_rewards(r_ext, r_int, coef, scale)
-
-
 class IntrinsicStage:
     """An IM module, its optional return normaliser and the per-env sums of intrinsic reward over
     the episodes in flight (logged as ``intrinsic_return``, the unweighted raw sum)."""
@@ -86,7 +78,7 @@ class IntrinsicStage:
             self.norm.update(r_int, r.terminated | r.truncated, r.valid)
         coef, scale = self.coef(progress_remaining), self.scale()
         if r.rewards2 is None:
-            r.rewards.copy_(combined_rewards(r.extrinsic, r_int, coef, scale))
+            r.rewards.copy_(combine_rewards(r.extrinsic, r_int, coef, scale))
         else:
             r.rewards.copy_(r.extrinsic)
             r.rewards2.copy_(scale_intrinsic(r_int, coef, scale))
@@ -135,7 +127,7 @@ class IntrinsicStage:
         r_int = self.module.reward(im_batch)
         batch.intrinsic = r_int
         scale = self.scale()
-        batch.rewards = combined_rewards(batch.rewards, r_int, self.coef(progress_remaining), scale)
+        batch.rewards = combine_rewards(batch.rewards, r_int, self.coef(progress_remaining), scale)
         terms = self.module.update(im_batch)
         return self._terms(terms, r_int, scale)
 
