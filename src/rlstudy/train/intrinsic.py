@@ -1,9 +1,9 @@
 """The trainer's intrinsic-motivation stage: every rollout or sampled batch passes through it.
 
 The stage asks the IM module for the intrinsic reward of each transition, combines it with the
-extrinsic reward (``intrinsic.normalize.combine_rewards``, the one place rewards are combined), lets the module learn
-from the same batch, and hands the batch on: the learner then reads ``rewards`` and never knows IM
-exists (ARCHITECTURE.md, Trainer).
+extrinsic reward (``intrinsic.normalize.combine_rewards``, the one place rewards are combined), lets
+the module learn from the same batch, and hands the batch on: the learner then reads ``rewards`` and
+never knows IM exists (ARCHITECTURE.md, Trainer).
 
   on-policy   after a rollout is collected: r_int (T, N) for every step, the per-env normaliser
               advanced along time over it, rewards = r_ext + coef(t) * r_int / scale (episodic), or
