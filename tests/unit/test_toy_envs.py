@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from rlstudy.envs.toy import DEEP_SEA_SIZES, ControllabilityEnv, DeepSeaEnv, GridEnv, register_toy_envs
 
 TOY_IDS = ["rlstudy/DeepSea-v0", *[f"rlstudy/DeepSea{n}-v0" for n in DEEP_SEA_SIZES], "rlstudy/Grid-v0"]
-TOY_IDS.append("rlstudy/Controllability-v0")
+TOY_IDS += ["rlstudy/Controllability-v0", "rlstudy/Counter-v0"]
 
 
 @pytest.mark.parametrize("env_id", TOY_IDS)

@@ -17,7 +17,8 @@ class CounterEnv(gym.Env):
     """Observation = 1000 * episode + t, so any transition that joins two episodes is visible.
 
     Episodes last 3 to 7 steps (drawn from the env's RNG) and end by termination or by truncation
-    with equal chance; reward 1 per step. Episode numbers are local to each env instance.
+    with equal chance; reward 1 per step. Episode numbers are local to each env instance and start
+    again at 0 when the env is reset with a seed (so a seeded reset is reproducible).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
@@ -36,7 +37,7 @@ class CounterEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        self.episode += 1
+        self.episode = 0 if seed is not None else self.episode + 1
         self.t = 0
         self.length = int(self.np_random.integers(3, 8))
         self.ends_by_termination = bool(self.np_random.integers(0, 2))
