@@ -333,6 +333,37 @@ def test_invalid_steps_get_no_reward_and_no_learning(name: str) -> None:
 
 @pytest.mark.parametrize("name", METHODS)
 @pytest.mark.parametrize("act_space", [DISCRETE, BOX], ids=["discrete", "box"])
+def test_reward_and_update_equals_reward_then_update(name: str, act_space: gym.Space) -> None:
+    """The one-pass call the trainer makes gives the rewards of the module before it learns and the
+    same step as ``reward`` followed by ``update``; invalid rows (here NaN) reach neither."""
+    a, b = module(name, VEC, act_space), module(name, VEC, act_space)
+    b.load_state_dict(a.state_dict())
+    batch = synthetic(act_space, (8, 4))
+    valid = torch.ones(8, 4, dtype=torch.bool)
+    valid[3, 1] = valid[6, 0] = False
+    poisoned = batch.next_obs.clone()
+    poisoned[3, 1] = float("nan")
+    masked = IMBatch(batch.obs, batch.actions, poisoned, valid=valid)
+    for _ in range(3):
+        r_sep = a.reward(masked)
+        terms_sep = a.update(masked)
+        r_one, terms_one = b.reward_and_update(masked)
+        assert r_one.shape == (8, 4) and r_one[3, 1] == 0.0 and r_one[6, 0] == 0.0
+        assert torch.allclose(r_one, r_sep, rtol=1e-5, atol=1e-7)
+        assert terms_one.keys() == terms_sep.keys()
+        for k in terms_sep:
+            assert terms_one[k] == pytest.approx(terms_sep[k], rel=1e-4, abs=1e-6)
+    for (ka, ma), (kb, mb) in zip(a.modules().items(), b.modules().items(), strict=True):
+        assert ka == kb
+        for pa, pb in zip(ma.parameters(), mb.parameters(), strict=True):
+            assert torch.isfinite(pb).all() and torch.allclose(pa, pb, rtol=1e-4, atol=1e-6)
+    none_valid = IMBatch(batch.obs, batch.actions, batch.next_obs, valid=torch.zeros(8, 4, dtype=torch.bool))
+    r, terms = b.reward_and_update(none_valid)
+    assert terms == {} and not r.any()
+
+
+@pytest.mark.parametrize("name", METHODS)
+@pytest.mark.parametrize("act_space", [DISCRETE, BOX], ids=["discrete", "box"])
 def test_state_dict_round_trip_is_exact(name: str, act_space: gym.Space) -> None:
     a = module(name, VEC, act_space, seed=0)
     batch = synthetic(act_space, (32,))

@@ -219,6 +219,24 @@ class IntrinsicReward(ABC):
         terms = self._update(flat)
         return {k: float(v) for k, v in terms.items()}
 
+    def reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, float]]:
+        """``reward(batch)`` and then ``update(batch)`` in one call: the rewards are those of the module
+        before it learns from the batch. Methods whose update needs the features the reward is made
+        of compute them once (``_reward_and_update``), which is what the trainer calls."""
+        flat, lead = batch.flatten(self.obs_rank)
+        learn = flat if flat.valid is None else flat.select(flat.valid)
+        r = torch.zeros(flat.obs.shape[0], device=self.device)
+        if learn.obs.shape[0] == 0:
+            return r.reshape(lead), {}
+        for m in self.modules().values():
+            m.train()
+        r_valid, terms = self._reward_and_update(learn)
+        if flat.valid is None:
+            r = r_valid.detach().float()
+        else:
+            r[flat.valid] = r_valid.detach().float()
+        return r.reshape(lead), {k: float(v) for k, v in terms.items()}
+
     def init_stats(self, raw_obs: torch.Tensor) -> None:
         """Initialise running observation statistics from observations (*L, *obs) of a random agent,
         before training (RND's warm-up). Methods without such statistics ignore it."""
@@ -269,6 +287,13 @@ class IntrinsicReward(ABC):
     @abstractmethod
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
         """Losses and one optimizer step on a flat batch of valid transitions."""
+
+    def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
+        """(B,) rewards of a flat batch of valid transitions, then one update on it. Override to
+        share the forward passes of the two (invalid rows never reach either)."""
+        with torch.no_grad():
+            r = self._reward(batch)
+        return r, self._update(batch)
 
     # --- shared helpers ---------------------------------------------------------------------------
 

@@ -85,12 +85,26 @@ class Curiosity(IntrinsicReward):
         return self.cfg.eta / 2.0 * self._forward_error(phi, self.action_features(batch.actions), phi_next)
 
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        cfg = self.cfg
         phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
-        a = self.action_features(batch.actions)
+        return self._learn(phi, phi_next, batch.actions)
+
+    def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
+        # One encoder pass serves both: the reward is eta times the forward loss of each row.
+        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        with torch.no_grad():
+            a = self.action_features(batch.actions)
+            r = self.cfg.eta / 2.0 * self._forward_error(phi, a, phi_next)
+        return r, self._learn(phi, phi_next, batch.actions)
+
+    def _learn(
+        self, phi: torch.Tensor, phi_next: torch.Tensor, actions: torch.Tensor
+    ) -> dict[str, torch.Tensor | float]:
+        """The ICM loss and one optimizer step from the encoded transitions."""
+        cfg = self.cfg
+        a = self.action_features(actions)
         out = self.inverse(torch.cat([phi, phi_next], dim=-1))
         if self.discrete:
-            inverse_loss = nn.functional.cross_entropy(out, batch.actions.long().reshape(-1))
+            inverse_loss = nn.functional.cross_entropy(out, actions.long().reshape(-1))
         else:
             inverse_loss = (out - a).pow(2).sum(-1).mean()
         forward_loss = 0.5 * self._forward_error(phi.detach(), a, phi_next.detach()).mean()

@@ -209,10 +209,23 @@ class Empowerment(IntrinsicReward):
         self.eval_eps = state["eval_eps"].to(self.device).clone()
 
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        cfg = self.cfg
-        b = batch.obs.shape[0]
         z, z_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
-        a = self.action_features(batch.actions)
+        return self._learn(z, z_next, batch.actions)
+
+    def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
+        # One encoder pass serves both: the reward reads phi(s') before the step.
+        z, z_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        with torch.no_grad():
+            r = self.cfg.weight * self._model_bound(z_next)
+        return r, self._learn(z, z_next, batch.actions)
+
+    def _learn(
+        self, z: torch.Tensor, z_next: torch.Tensor, actions: torch.Tensor
+    ) -> dict[str, torch.Tensor | float]:
+        """The critic's, forward model's and source policy's losses and one optimizer step."""
+        cfg = self.cfg
+        b = z.shape[0]
+        a = self.action_features(actions)
         # Critic and encoder on real transitions; marginal: actions shuffled within the batch.
         perm = torch.randperm(b, generator=self.generator, device=self.device)
         t_joint, t_marg = self.critic(z, a, z_next), self.critic(z, a[perm], z_next)

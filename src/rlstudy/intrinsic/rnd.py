@@ -5,7 +5,8 @@
                 random agent's observations (``init_stats``) and updated on every batch learnt from
     target f    a fixed, randomly initialised network x -> R^k (never trained)
     predictor   f_hat, trained by MSE to f on a random fraction ``update_proportion`` of each batch
-                (appendix A.5's 0.25; the mask comes from the module's own generator)
+                (appendix A.5's 0.25; the rows are drawn from the module's own generator, and only
+                they pass through the networks for the update)
     reward      r_int = ||f_hat(x) - f(x)||^2 / k          (the mean squared error over features)
 
 The reward is computed from the raw next observation (before the learner's observation normaliser),
@@ -127,9 +128,10 @@ class RND(IntrinsicReward):
         self.rms.update(frames)
         x = self._normalise(frames)
         b = x.shape[0]
-        mask = (
-            torch.rand(b, generator=self.generator, device=self.device) < self.cfg.update_proportion
-        ).float()
-        loss = (self._error(x) * mask).sum() / mask.sum().clamp(min=1.0)
+        keep = torch.rand(b, generator=self.generator, device=self.device) < self.cfg.update_proportion
+        # Only the kept rows go through the networks: the others would add nothing to the gradient
+        # but would cost a full-batch forward and backward (4x the work at the paper's 0.25).
+        rows = x[keep] if bool(keep.any()) else x[:0]
+        loss = self._error(rows).mean() if rows.shape[0] else self.predictor(x[:1]).sum() * 0.0
         self.step(loss, self.opt, list(self.predictor.parameters()))
         return {"loss_rnd": loss.detach()}

@@ -9,7 +9,8 @@ never knows IM exists (ARCHITECTURE.md, Trainer).
               advanced along time over it, rewards = r_ext + coef(t) * r_int / scale (episodic), or
               with ``intrinsic.episodic: false`` two streams, rewards = r_ext and rewards2 =
               coef(t) * r_int / scale (returns not cut at episode ends); one module update on the
-              rollout; then the learner's update.
+              rollout (``reward_and_update``: one pass, rewards from the module before it learns);
+              then the learner's update.
   off-policy  at every vector step r_int (N,) of the collected step, for logging (intrinsic_return)
               and to advance the same normaliser along time; at every sampled batch r_int (B,)
               afresh from the module as it is now (never stale), combined with the scale of that
@@ -72,7 +73,7 @@ class IntrinsicStage:
         one stream, ``r.rewards`` combined; two (non-episodic), ``r.rewards`` extrinsic and
         ``r.rewards2`` the scaled intrinsic reward."""
         batch = IMBatch(r.obs, r.actions, r.next_obs, r.raw_obs, r.raw_next_obs, r.valid)
-        r_int = self.module.reward(batch)
+        r_int, terms = self.module.reward_and_update(batch)
         r.intrinsic.copy_(r_int)
         if self.norm is not None:
             self.norm.update(r_int, r.terminated | r.truncated, r.valid)
@@ -82,7 +83,6 @@ class IntrinsicStage:
         else:
             r.rewards.copy_(r.extrinsic)
             r.rewards2.copy_(scale_intrinsic(r_int, coef, scale))
-        terms = self.module.update(batch)
         return self._terms(terms, r_int[r.valid], scale)
 
     def episode_returns(self, r_int: torch.Tensor, ends: list[tuple[int, int]]) -> list[float]:
@@ -124,11 +124,10 @@ class IntrinsicStage:
         """Fill ``batch.intrinsic`` and the combined ``batch.rewards`` from the module as it is now,
         then train the module on the batch. ``raw_*``: observations before the normaliser, or None."""
         im_batch = IMBatch(batch.obs, batch.actions, batch.next_obs, raw_obs, raw_next_obs)
-        r_int = self.module.reward(im_batch)
+        r_int, terms = self.module.reward_and_update(im_batch)
         batch.intrinsic = r_int
         scale = self.scale()
         batch.rewards = combine_rewards(batch.rewards, r_int, self.coef(progress_remaining), scale)
-        terms = self.module.update(im_batch)
         return self._terms(terms, r_int, scale)
 
     # --- shared ----------------------------------------------------------------------------------
