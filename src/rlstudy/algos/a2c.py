@@ -10,7 +10,8 @@ in SB3) G_t is the n-step bootstrapped return of the paper: rewards to the end o
 the episode) plus the discounted V of the state reached; a termination bootstraps nothing, a
 truncation bootstraps V(final observation). Means run over the valid steps only (Gymnasium's
 autoreset steps are masked out). RMSprop (alpha 0.99, eps 1e-5, as SB3) or Adam; global gradient
-clipping; the learning rate may follow a schedule (``lin_X``).
+clipping; the learning rate may follow a schedule (``lin_X``). The update is REINFORCE's
+(``algos/reinforce.py``, ``RolloutGradient``) with these loss terms.
 Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
 Two reward streams (``value_heads`` 2): as PPO's (``algos/ppo.py``), A = adv_coef * A1 + adv_coef2 * A2
 and loss_value = loss_value1 + loss_value2.
@@ -22,11 +23,9 @@ from typing import ClassVar, Literal
 
 import torch
 from pydantic import Field
-from torch import nn
 
-from rlstudy.algos.base import Algorithm
 from rlstudy.algos.ppo import TwoStreamConfig, stream_advantages
-from rlstudy.algos.reinforce import explained_variance, masked_mean, masked_standardize
+from rlstudy.algos.reinforce import RolloutGradient, explained_variance, masked_mean, masked_standardize
 from rlstudy.data.rollout import Rollout
 from rlstudy.nets.actor_critic import ActorCritic
 
@@ -92,9 +91,8 @@ def a2c_loss(
     }
 
 
-class A2C(Algorithm):
+class A2C(RolloutGradient):
     name = "a2c"
-    on_policy = True
     config_cls: ClassVar = A2CConfig
 
     def __init__(self, cfg: A2CConfig, obs_space, action_space, device, total_steps) -> None:
@@ -113,34 +111,11 @@ class A2C(Algorithm):
         else:
             self.optimizer = self.adam(self.params, cfg)
 
-    def act(
-        self, obs: torch.Tensor, deterministic: bool = False
-    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        return self.policy.act(obs, deterministic)
+    def loss_terms(
+        self, rollout: Rollout, logp: torch.Tensor, entropy: torch.Tensor, value: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        return a2c_loss(rollout, logp, entropy, value, self.cfg)
 
-    def value(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.policy.value(obs)
-
-    def update(self, rollout: Rollout) -> dict[str, float]:
+    def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         cfg = self.cfg
-        lr = self.scheduled(cfg.lr)
-        self.set_lr(self.optimizer, lr)
-        T, N = rollout.T, rollout.N
-        pi, value = self.policy(rollout.obs.reshape(T * N, *rollout.obs.shape[2:]))
-        logp, entropy = self.policy.logp_entropy(
-            pi, rollout.actions.reshape(T * N, *rollout.actions.shape[2:])
-        )
-        terms = a2c_loss(rollout, logp.view(T, N), entropy.view(T, N), value.view(T, N, -1).squeeze(-1), cfg)
-        loss = terms["loss_policy"] + cfg.vf_coef * terms["loss_value"] + cfg.ent_coef * terms["loss_entropy"]
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        terms["grad_norm"] = self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
-        out = self.finite(terms)
-        out["lr"] = lr
-        return out
-
-    def modules(self) -> dict[str, nn.Module]:
-        return {"policy": self.policy}
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {"optimizer": self.optimizer}
+        return terms["loss_policy"] + cfg.vf_coef * terms["loss_value"] + cfg.ent_coef * terms["loss_entropy"]

@@ -11,7 +11,8 @@ rollout and some are cut by its end. Where an episode was cut (by the rollout en
 the tail of G_t is V(s_{t+1}) when there is a baseline, and 0 without one (pure Monte-Carlo within the
 rollout: the cut episode's first steps then see a short return, so ``n_steps`` defaults to a length
 that holds several whole CartPole episodes while they are short). A termination always ends G_t with 0.
-One gradient step per rollout (the estimator is on-policy; reusing the data would bias it).
+One gradient step per rollout (the estimator is on-policy; reusing the data would bias it): the
+update of ``RolloutGradient``, below, which A2C shares (``algos/a2c.py``).
 
 A second reward stream (the rollout's ``rewards2``, whose returns do not stop at episode ends) adds
 its Monte-Carlo return G2_t = sum_k gamma2^k r2_{t+k} to the end of the rollout (no episode cut,
@@ -22,6 +23,7 @@ Discrete actions: categorical policy. Box actions: diagonal Gaussian with a stat
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from typing import ClassVar, Literal
 
 import torch
@@ -111,9 +113,66 @@ def reinforce_loss(
     return terms
 
 
-class Reinforce(Algorithm):
-    name = "reinforce"
+class RolloutGradient(Algorithm):
+    """What REINFORCE and A2C share: an actor-critic network ``policy`` (``nets/actor_critic.py``), one
+    optimizer over its parameters, and one gradient step per rollout. ``update`` evaluates the network
+    once on the whole rollout, hands the log-probabilities, entropies and values, (T, N) each (values
+    (T, N, 2) with two value heads), to ``loss_terms``, steps on ``total_loss`` of the terms and returns
+    the terms with ``grad_norm`` and ``lr``. A subclass builds ``policy``, ``params`` and ``optimizer``
+    and defines the two loss methods."""
+
     on_policy = True
+    policy: ActorCritic
+    params: list[nn.Parameter]
+    optimizer: torch.optim.Optimizer
+
+    @abstractmethod
+    def loss_terms(
+        self, rollout: Rollout, logp: torch.Tensor, entropy: torch.Tensor, value: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        """The named loss terms on one rollout (the algorithm's pure loss function)."""
+
+    @abstractmethod
+    def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The loss the gradient step minimises, from the terms."""
+
+    def act(
+        self, obs: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        return self.policy.act(obs, deterministic)
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.policy.value(obs)
+
+    def update(self, rollout: Rollout) -> dict[str, float]:
+        cfg = self.cfg
+        lr = self.scheduled(cfg.lr)
+        self.set_lr(self.optimizer, lr)
+        T, N = rollout.T, rollout.N
+        pi, value = self.policy(rollout.obs.reshape(T * N, *rollout.obs.shape[2:]))
+        logp, entropy = self.policy.logp_entropy(
+            pi, rollout.actions.reshape(T * N, *rollout.actions.shape[2:])
+        )
+        terms = self.loss_terms(
+            rollout, logp.view(T, N), entropy.view(T, N), value.view(T, N, -1).squeeze(-1)
+        )
+        loss = self.total_loss(terms)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        terms["grad_norm"] = self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
+        out = self.finite(terms)
+        out["lr"] = lr
+        return out
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {"policy": self.policy}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"optimizer": self.optimizer}
+
+
+class Reinforce(RolloutGradient):
+    name = "reinforce"
     config_cls: ClassVar = ReinforceConfig
 
     def __init__(self, cfg: ReinforceConfig, obs_space, action_space, device, total_steps) -> None:
@@ -138,28 +197,13 @@ class Reinforce(Algorithm):
         v = self.policy.value(obs)
         return v if self.cfg.baseline else torch.zeros_like(v)
 
-    def update(self, rollout: Rollout) -> dict[str, float]:
-        cfg = self.cfg
-        lr = self.scheduled(cfg.lr)
-        self.set_lr(self.optimizer, lr)
-        T, N = rollout.T, rollout.N
-        pi, value = self.policy(rollout.obs.reshape(T * N, *rollout.obs.shape[2:]))
-        logp, entropy = self.policy.logp_entropy(
-            pi, rollout.actions.reshape(T * N, *rollout.actions.shape[2:])
-        )
-        terms = reinforce_loss(rollout, logp.view(T, N), entropy.view(T, N), value.view(T, N), cfg)
-        loss = terms["loss_policy"] + cfg.ent_coef * terms["loss_entropy"]
-        if cfg.baseline:
-            loss = loss + cfg.vf_coef * terms["loss_value"]
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        terms["grad_norm"] = self.clip_and_step(self.optimizer, self.params, cfg.max_grad_norm)
-        out = self.finite(terms)
-        out["lr"] = lr
-        return out
+    def loss_terms(
+        self, rollout: Rollout, logp: torch.Tensor, entropy: torch.Tensor, value: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        return reinforce_loss(rollout, logp, entropy, value, self.cfg)
 
-    def modules(self) -> dict[str, nn.Module]:
-        return {"policy": self.policy}
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {"optimizer": self.optimizer}
+    def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+        loss = terms["loss_policy"] + self.cfg.ent_coef * terms["loss_entropy"]
+        if self.cfg.baseline:
+            loss = loss + self.cfg.vf_coef * terms["loss_value"]
+        return loss
