@@ -102,6 +102,8 @@ class A2C(RolloutGradient):
         self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init, cfg.value_heads).to(
             device
         )
+        if cfg.value_heads == 2:
+            self.stored_extras = ("logp", "value", "value2")
         self.params = list(self.policy.parameters())
         self.optimizer: torch.optim.Optimizer
         if cfg.optimizer == "rmsprop":

@@ -1,10 +1,12 @@
 """The Algorithm contract every learner follows, and the little they share.
 
 ``act(obs, deterministic) -> (actions, extras)`` acts on a batch of (already normalised) observations;
-``extras`` carries what the storage needs besides the action (log-probabilities and values for
-on-policy learners). ``update(batch) -> dict[str, float]`` takes a Rollout (on-policy) or a batch of
-Transitions (off-policy), steps the optimizers and returns named loss terms. ``set_progress`` moves
-schedules (learning rate, epsilon, target syncs) on; the trainer calls it as steps are taken.
+``extras`` carries what the storage needs besides the action (an on-policy learner names its entries
+in ``stored_extras``, ``OnPolicyAlgorithm``). ``update(batch) -> dict[str, float]`` takes a Rollout
+(on-policy) or a batch of Transitions (off-policy), steps the optimizers and returns named loss terms.
+``set_progress`` is the one way a learner hears how far the run is (its step and episode counts and the
+planned budget) to move its schedules (learning rate, epsilon, target syncs); the trainer calls it
+after every vector step (ARCHITECTURE.md, Where state lives).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from rlstudy.config.schema import AlgoConfig, schedule_at
+from rlstudy.config.schema import AlgoConfig, remaining, schedule_at
 from rlstudy.errors import RLStudyError
 from rlstudy.nets.flat import FlatAdam
 
@@ -45,6 +47,8 @@ class Algorithm(ABC):
         self.obs_space = obs_space
         self.action_space = action_space
         self.device = device
+        # The run's step and episode counts and its planned budget, as the schedules last heard them:
+        # written by ``set_progress`` only (the run's own counters are train/progress.py's Progress).
         self.total_steps = total_steps
         self.global_step = 0
         self.episodes = 0
@@ -88,13 +92,21 @@ class Algorithm(ABC):
     def update(self, batch: Any) -> dict[str, float]:
         """One update from a Rollout or a batch of Transitions; returns named loss terms."""
 
-    def set_progress(self, global_step: int, episodes: int) -> None:
+    def set_progress(self, global_step: int, episodes: int, total_steps: int | None = None) -> None:
+        """How far the run is: its env steps and finished episodes so far and, when given, the planned
+        budget ``train.total_steps`` that schedules anneal over (None keeps the budget it has, at first
+        the one it was built with). The trainer calls this after every vector step and the Agent once
+        after loading a checkpoint; nothing else writes ``global_step``, ``episodes`` or ``total_steps``,
+        and they are not part of ``state_dict`` (the run's counters are). A subclass that moves its
+        schedules here (DQN's epsilon and target syncs) calls this first."""
         self.global_step = global_step
         self.episodes = episodes
+        if total_steps is not None:
+            self.total_steps = total_steps
 
     @property
     def progress_remaining(self) -> float:
-        return 1.0 - min(self.global_step / max(self.total_steps, 1), 1.0)
+        return remaining(self.global_step, self.total_steps)
 
     def scheduled(self, value: Any) -> float:
         return schedule_at(value, self.progress_remaining)
@@ -155,7 +167,7 @@ class Algorithm(ABC):
         """Every optimizer by name."""
 
     def extra_state(self) -> dict[str, Any]:
-        """Schedules and counters beyond the step counters."""
+        """Schedules and counters of the learner's own (the run's step and episode counts are not)."""
         return {}
 
     def load_extra_state(self, state: dict[str, Any]) -> None:
@@ -165,18 +177,43 @@ class Algorithm(ABC):
         return {
             "nets": {k: m.state_dict() for k, m in self.modules().items()},
             "optim": {k: o.state_dict() for k, o in self.optimizers().items()},
-            "counters": {"global_step": self.global_step, "episodes": self.episodes},
             "extra": self.extra_state(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Networks, optimizers and the learner's own schedules. Older checkpoints also hold a copy of
+        the run's step and episode counts (``counters``), which is ignored: the loader hands the run's
+        own to ``set_progress``."""
         for k, m in self.modules().items():
             m.load_state_dict(state["nets"][k])
         for k, o in self.optimizers().items():
             o.load_state_dict(state["optim"][k])
-        self.global_step = int(state["counters"]["global_step"])
-        self.episodes = int(state["counters"]["episodes"])
         self.load_extra_state(state.get("extra", {}))
+
+
+ROLLOUT_FIELDS: dict[str, str] = {"logp": "logp", "value": "values", "value2": "values2"}
+"""The per-step entries an on-policy learner may store, by their name in ``act``'s extras, and the
+Rollout field (``data/rollout.py``) each goes to."""
+
+
+class OnPolicyAlgorithm(Algorithm):
+    """A learner that learns from rollouts of its own policy (PPO, A2C, REINFORCE).
+
+    Besides the Algorithm contract: ``act``'s extras hold, for every step, the entries named in
+    ``stored_extras``, each (N,) and each stored by the trainer in its Rollout field
+    (``ROLLOUT_FIELDS``): ``logp`` the log-probability of the action taken (-> ``logp``) and ``value``
+    V(s) (-> ``values``), plus ``value2``, a second value head's V2(s) (-> ``values2``), with two reward
+    streams. ``value(obs)`` is V of a batch, (N,) or (N, 2) with two value heads, asked once per rollout
+    for the observation after its last step (which bootstraps it); ``update`` takes the Rollout.
+    """
+
+    on_policy: ClassVar[bool] = True
+    stored_extras: tuple[str, ...] = ("logp", "value")
+    """The names of ``act``'s extras the trainer stores per step; keys of ``ROLLOUT_FIELDS``."""
+
+    @abstractmethod
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        """V(s) for a batch (N, *obs): (N,), or (N, 2) with two value heads (one column per stream)."""
 
 
 def lr_or_default(lr: float | str | None, default: float | str) -> float | str:

@@ -211,8 +211,8 @@ class DQN(Algorithm):
             random = torch.randint(0, self.n_actions, greedy.shape, device=self.device)
             return torch.where(explore, random, greedy), {}
 
-    def set_progress(self, global_step: int, episodes: int) -> None:
-        super().set_progress(global_step, episodes)
+    def set_progress(self, global_step: int, episodes: int, total_steps: int | None = None) -> None:
+        super().set_progress(global_step, episodes, total_steps)
         e = self.cfg.epsilon
         if self.cfg.noisy:
             self.epsilon = 0.0

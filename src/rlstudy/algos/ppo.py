@@ -19,7 +19,7 @@ import torch
 from pydantic import Field, field_validator
 from torch import nn
 
-from rlstudy.algos.base import Algorithm
+from rlstudy.algos.base import OnPolicyAlgorithm
 from rlstudy.config.schema import OnPolicyConfig, Schedule, check_schedule
 from rlstudy.data.rollout import Rollout
 from rlstudy.nets.actor_critic import ActorCritic
@@ -144,9 +144,8 @@ def ppo_loss(
     return terms
 
 
-class PPO(Algorithm):
+class PPO(OnPolicyAlgorithm):
     name = "ppo"
-    on_policy = True
     config_cls: ClassVar = PPOConfig
 
     def __init__(self, cfg: PPOConfig, obs_space, action_space, device, total_steps) -> None:
@@ -155,6 +154,8 @@ class PPO(Algorithm):
         self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init, cfg.value_heads).to(
             device
         )
+        if cfg.value_heads == 2:
+            self.stored_extras = ("logp", "value", "value2")
         self.params = list(self.policy.parameters())
         self.optimizer = self.adam(self.params, cfg)
 

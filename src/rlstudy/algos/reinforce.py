@@ -30,7 +30,7 @@ import torch
 from pydantic import Field
 from torch import nn
 
-from rlstudy.algos.base import Algorithm
+from rlstudy.algos.base import OnPolicyAlgorithm
 from rlstudy.config.schema import OnPolicyConfig
 from rlstudy.data.rollout import Rollout
 from rlstudy.nets.actor_critic import ActorCritic
@@ -113,7 +113,7 @@ def reinforce_loss(
     return terms
 
 
-class RolloutGradient(Algorithm):
+class RolloutGradient(OnPolicyAlgorithm):
     """What REINFORCE and A2C share: an actor-critic network ``policy`` (``nets/actor_critic.py``), one
     optimizer over its parameters, and one gradient step per rollout. ``update`` evaluates the network
     once on the whole rollout, hands the log-probabilities, entropies and values, (T, N) each (values
@@ -121,7 +121,6 @@ class RolloutGradient(Algorithm):
     the terms with ``grad_norm`` and ``lr``. A subclass builds ``policy``, ``params`` and ``optimizer``
     and defines the two loss methods."""
 
-    on_policy = True
     policy: ActorCritic
     params: list[nn.Parameter]
     optimizer: torch.optim.Optimizer

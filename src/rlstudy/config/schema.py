@@ -34,6 +34,13 @@ def check_schedule(value: Schedule) -> Schedule:
     return float(value)
 
 
+def remaining(global_step: int, total_steps: int) -> float:
+    """The fraction of the planned run still ahead (1 at the start, 0 from ``total_steps`` on): the
+    ``progress_remaining`` that schedules read, for the learner's schedules and the intrinsic
+    coefficient alike."""
+    return 1.0 - min(global_step / max(total_steps, 1), 1.0)
+
+
 def schedule_at(value: Schedule, progress_remaining: float) -> float:
     """Value of a schedule when ``progress_remaining`` (1 at the start, 0 at the end) of the run is left."""
     if isinstance(value, str):
