@@ -1,8 +1,11 @@
-"""The Agent: one run's algorithm, environments, normalisers, counters and run directory."""
+"""The Agent: one run's algorithm, environments, normalisers, counters and run directory.
+
+The Agent builds every part of a run and owns it; its Trainer (``train/loop.py``) is handed the parts
+and runs the loop over them, knowing no Agent (ARCHITECTURE.md, Where state lives)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +30,8 @@ from rlstudy.io.run_dir import default_run_dir, prepare_run_dir
 from rlstudy.nets.heads import is_image_space
 from rlstudy.seeding import isolated_rng, rng_state, seed_everything
 from rlstudy.train.collect import obs_tensor
+from rlstudy.train.loop import Callback, Trainer
+from rlstudy.train.progress import Progress
 from rlstudy.train.threads import auto_threads
 
 __version__ = "0.1.0"
@@ -86,18 +91,10 @@ class Agent:
         )
         if fresh and self.intrinsic is not None and isinstance(im, RNDConfig) and im.init_steps > 0:
             self._init_intrinsic_stats(im.init_steps)
-        self.global_step = 0
-        self.episodes = 0
-        self.updates = 0
-        self.evals_done = 0
-        self.checkpoints_done = 0
-        self.train_seconds = 0.0
-        self.best_eval: float | None = None
-        self.stop_requested = False
-        self.reached_target_at: int | None = None
-        self.stop_signal: int | None = None
-        self.episode_checkpoints_done = 0
-        self._trainer: Any = None
+        self.progress = Progress()
+        """The run's counters (steps, episodes, updates, evaluations, checkpoints, training time): held
+        and checkpointed here, advanced by the trainer alone."""
+        self._trainer: Trainer | None = None
         self._resume: dict[str, Any] | None = None
         self._eval_envs: gym.vector.VectorEnv | None = None
         if fresh:
@@ -124,6 +121,55 @@ class Agent:
         finally:
             envs.close()
 
+    # --- counters (read-only views of ``progress``) and the trainer ------------------------------
+    @property
+    def global_step(self) -> int:
+        """Environment steps so far, over all envs."""
+        return self.progress.global_step
+
+    @property
+    def episodes(self) -> int:
+        """Finished episodes so far."""
+        return self.progress.episodes
+
+    @property
+    def train_seconds(self) -> float:
+        """Training seconds so far, over all sessions, evaluation time excluded."""
+        return self.progress.train_seconds
+
+    @property
+    def stop_signal(self) -> int | None:
+        """The signal that stopped the last ``train`` call early, else None."""
+        return None if self._trainer is None else self._trainer.stop_signal
+
+    @property
+    def reached_target_at(self) -> int | None:
+        """The step at which an evaluation reached ``train.stop_at_return``, else None."""
+        return None if self._trainer is None else self._trainer.reached_target_at
+
+    @property
+    def trainer(self) -> Trainer:
+        """The run's Trainer, built from the agent's parts on first use; after ``load`` it continues
+        the checkpoint exactly (envs, collector, replay and RNG restored, logs cut back)."""
+        if self._trainer is None:
+            self._trainer = Trainer(
+                config=self.config,
+                algo=self.algo,
+                envs=self.envs,
+                device=self.device,
+                run_dir=self.run_dir,
+                progress=self.progress,
+                evaluate=self.evaluate,
+                save=self.save,
+                obs_norm=self.obs_norm,
+                reward_scaler=self.reward_scaler,
+                intrinsic=self.intrinsic,
+                intrinsic_norm=self.intrinsic_norm,
+                resume=self._resume,
+            )
+            self._resume = None
+        return self._trainer
+
     # --- training ------------------------------------------------------------------------------
     def train(
         self,
@@ -131,16 +177,16 @@ class Agent:
         until: int | None = None,
         episodes: int | None = None,
         until_episodes: int | None = None,
+        callbacks: Sequence[Callback] = (),
     ) -> Agent:
         """Train for ``steps`` more environment steps, or until ``until`` in total (default: the
         planned ``train.total_steps``), and at most ``episodes`` more episodes or until
         ``until_episodes`` in total (default: the planned ``train.total_episodes``, if any): whichever
         budget is reached first ends training; asking for steps alone drops the episode budget for
-        this call. A total beyond the plan becomes the new plan (schedules then anneal over it, and
-        config.yaml records it). Ends with a checkpoint: ``final`` when a
-        budget is reached, ``step_N`` when a signal stopped training early."""
-        from rlstudy.train.loop import Trainer
-
+        this call. A total beyond the plan becomes the new plan: ``train.total_steps`` of the config,
+        which config.yaml records and the trainer hands the learner's schedules with every step.
+        ``callbacks`` (``train.loop.Callback``) watch this call's loop. Ends with a checkpoint:
+        ``final`` when a budget is reached, ``step_N`` when a signal stopped training early."""
         plan = self.config.train
         target = until if until is not None else (self.global_step + steps if steps is not None else None)
         if target is None:
@@ -153,20 +199,15 @@ class Agent:
         changed = False
         if target > plan.total_steps:
             plan.total_steps = target
-            self.algo.total_steps = target
             changed = True
         if ep_target is not None and (plan.total_episodes is None or ep_target > plan.total_episodes):
             plan.total_episodes = ep_target
             changed = True
         if changed:
             (self.run_dir / "config.yaml").write_text(dump_config(self.config))
-        if self._trainer is None:
-            self._trainer = Trainer(self, resume=self._resume)
-            self._resume = None
-        self.stop_requested = False
-        self.stop_signal = None
-        self._trainer.run(target, ep_target)
-        self.save("final" if self.stop_signal is None else f"step_{self.global_step}")
+        trainer = self.trainer
+        trainer.run(target, ep_target, callbacks)
+        self.save("final" if trainer.stop_signal is None else f"step_{self.global_step}")
         return self
 
     # --- acting --------------------------------------------------------------------------------
@@ -268,16 +309,7 @@ class Agent:
             "reward_scaler": self.reward_scaler.state_dict() if self.reward_scaler is not None else None,
             "intrinsic": self.intrinsic.state_dict() if self.intrinsic is not None else None,
             "intrinsic_norm": self.intrinsic_norm.state_dict() if self.intrinsic_norm is not None else None,
-            "counters": {
-                "global_step": self.global_step,
-                "episodes": self.episodes,
-                "updates": self.updates,
-                "evals_done": self.evals_done,
-                "checkpoints_done": self.checkpoints_done,
-                "episode_checkpoints_done": self.episode_checkpoints_done,
-                "elapsed_s": self._trainer.wall_time() if self._trainer is not None else self.train_seconds,
-                "best_eval": self.best_eval,
-            },
+            "counters": self.progress.state_dict(),
             "rng": rng_state() if self._resume is None else self._resume["rng"],
             "trainer": self._trainer.state_dict()
             if self._trainer is not None
@@ -285,7 +317,10 @@ class Agent:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.progress.load_state_dict(state["counters"])
         self.algo.load_state_dict(state["algo"])
+        # the learner hears the run's counters and plan as the trainer tells them at every step
+        self.algo.set_progress(self.global_step, self.episodes, self.config.train.total_steps)
         if self.obs_norm is not None and state.get("obs_norm") is not None:
             self.obs_norm.load_state_dict(state["obs_norm"])
         if self.reward_scaler is not None and state.get("reward_scaler") is not None:
@@ -294,15 +329,6 @@ class Agent:
             self.intrinsic.load_state_dict(state["intrinsic"])
         if self.intrinsic_norm is not None and state.get("intrinsic_norm") is not None:
             self.intrinsic_norm.load_state_dict(state["intrinsic_norm"])
-        c = state["counters"]
-        self.global_step = int(c["global_step"])
-        self.episodes = int(c["episodes"])
-        self.updates = int(c["updates"])
-        self.evals_done = int(c["evals_done"])
-        self.checkpoints_done = int(c["checkpoints_done"])
-        self.episode_checkpoints_done = int(c.get("episode_checkpoints_done", 0))
-        self.train_seconds = float(c["elapsed_s"])
-        self.best_eval = None if c.get("best_eval") is None else float(c["best_eval"])
         # The envs, the collector, the replay buffer and the RNG states are restored when training
         # resumes (Trainer), so evaluating or predicting after load never perturbs the resumed run.
         self._resume = {

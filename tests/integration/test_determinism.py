@@ -9,20 +9,25 @@ import torch
 
 import rlstudy
 from rlstudy.io.logging import read_csv
+from rlstudy.train.collect import Step
+from rlstudy.train.loop import Callback, Trainer
+
+
+class RecordActions(Callback):
+    """The actions of every training step, in order (warm-up and FIRE presses included)."""
+
+    def __init__(self) -> None:
+        self.actions: list[torch.Tensor] = []
+
+    def on_step(self, trainer: Trainer, step: Step) -> None:
+        self.actions.append(step.actions.clone())
 
 
 def record_run(algo: str, run_dir: Path, steps: int, overrides: list[str]) -> tuple[list, list, dict]:
     agent = rlstudy.create(algo, "CartPole-v1", run_dir=run_dir, quiet=True, seed=3, overrides=overrides)
-    actions: list[torch.Tensor] = []
-    act = agent.algo.act
-
-    def recording(obs, deterministic=False):
-        a, extras = act(obs, deterministic)
-        actions.append(a.clone())
-        return a, extras
-
-    agent.algo.act = recording  # type: ignore[method-assign]
-    agent.train(steps)
+    recorder = RecordActions()
+    agent.train(steps, callbacks=[recorder])
+    actions = recorder.actions
     updates = [
         {k: v for k, v in r.items() if k not in ("wall_time_s", "sps")}
         for r in read_csv(run_dir / "updates.csv")
@@ -49,7 +54,7 @@ def test_same_seed_same_actions_and_losses(
     a2, u2, p2 = record_run(algo, tmp_path / "b", steps, quiet_overrides + extra)
     flat1 = torch.cat([a.reshape(-1) for a in a1])
     flat2 = torch.cat([a.reshape(-1) for a in a2])
-    assert flat1.numel() >= 1000 - 100  # DQN's first 100 steps are random warm-up, not via act()
+    assert flat1.numel() >= 1000  # DQN's first 100 steps are random warm-up: recorded, and seeded too
     assert torch.equal(flat1[:1000], flat2[:1000])
     assert len(u1) > 5 and u1 == u2
     for k in p1:

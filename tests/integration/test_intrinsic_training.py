@@ -15,6 +15,7 @@ import torch
 
 import rlstudy
 from rlstudy.algos import ALGORITHMS
+from rlstudy.algos.base import OnPolicyAlgorithm
 from rlstudy.config.load import build_config
 from rlstudy.data.rollout import Rollout
 from rlstudy.errors import ConfigError
@@ -302,8 +303,6 @@ def test_non_episodic_intrinsic_returns_give_actor_critics_a_second_value_head()
 def test_on_policy_learners_train_with_non_episodic_rnd(tmp_path: Path, algo: str) -> None:
     """The default RND section (episodic false): two reward streams; the second head learns; the
     rollout end bootstraps both heads with V of the observation after the last step."""
-    from rlstudy.train.loop import Trainer
-
     agent = rlstudy.create(
         algo,
         "CartPole-v1",
@@ -316,14 +315,14 @@ def test_on_policy_learners_train_with_non_episodic_rnd(tmp_path: Path, algo: st
     assert isinstance(agent.config.intrinsic, RNDConfig) and not agent.config.intrinsic.episodic
     policy = agent.algo.policy  # type: ignore[attr-defined]
     before = {n: p.detach().clone() for n, p in policy.named_parameters()}
-    trainer = Trainer(agent)
-    value, seen = agent.algo.value, []  # type: ignore[attr-defined]
-    agent.algo.value = lambda o: seen.append(value(o)) or seen[-1]  # type: ignore[attr-defined]
-    trainer.on_policy_iteration()  # collect, intrinsic stage, update
+    trainer = agent.trainer
+    trainer.collect_rollout()
     r = trainer.rollout
-    last = seen[-1]  # V at the observation after the last step, asked once, before the update
+    assert isinstance(agent.algo, OnPolicyAlgorithm)
+    last = agent.algo.value(trainer.collector.obs)  # V at the observation after the last step
     if algo != "reinforce":
         assert torch.equal(r.next_values[-1], last[:, 0]) and torch.equal(r.next_values2[-1], last[:, 1])
+    trainer.learn_rollout()  # intrinsic stage, update
     assert r.streams == 2 and r.gamma2 == 0.99 and r.rewards2 is not None and r.next_values2 is not None
     assert torch.equal(r.rewards, r.extrinsic) and bool((r.rewards2 != 0).any())
     assert trainer.im is not None

@@ -20,25 +20,26 @@ from rlstudy.io.logging import read_csv
 KILL_AFTER_CHECKPOINT = """
 import os, sys
 import rlstudy
-from rlstudy.train.loop import Trainer
+from rlstudy.train.loop import Callback
 
 run_dir, algo, env_id, total, every = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
 extra = sys.argv[6:]
 agent = rlstudy.create(algo, env_id, run_dir=run_dir, quiet=True, seed=1, total_steps=total,
                        overrides=[f"checkpoint.every_steps={every}", *extra])
-original = Trainer.maybe_checkpoint
-state = {"deadline": None}
 
-def maybe_checkpoint(self):
-    original(self)
-    if state["deadline"] is None and self.agent.checkpoints_done >= 1:
-        state["deadline"] = self.agent.global_step + every // 3   # train on past the checkpoint...
-    if state["deadline"] is not None and self.agent.global_step >= state["deadline"]:
-        self.logger.flush()
-        os._exit(9)                                               # ...then die without saving
+class KillAfterCheckpoint(Callback):
+    deadline = None
 
-Trainer.maybe_checkpoint = maybe_checkpoint
-agent.train()
+    def on_checkpoint(self, trainer, tag, path):
+        if self.deadline is None and tag.startswith("step_"):
+            self.deadline = trainer.progress.global_step + every // 3   # train on past the checkpoint...
+
+    def on_step(self, trainer, step):
+        if self.deadline is not None and trainer.progress.global_step >= self.deadline:
+            trainer.logger.flush()
+            os._exit(9)                                                  # ...then die without saving
+
+agent.train(callbacks=[KillAfterCheckpoint()])
 """
 
 CASES = {

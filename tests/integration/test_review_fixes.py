@@ -166,7 +166,7 @@ def test_off_policy_replay_stores_raw_values_and_normalises_when_sampling(tmp_pa
         ],
     )
     agent.train()
-    trainer: Any = agent._trainer
+    trainer: Any = agent.trainer
     rb = trainer.replay
     k = rb.size
     cos, sin, thdot = rb.obs[:k].double().unbind(-1)

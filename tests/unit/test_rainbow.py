@@ -123,7 +123,7 @@ def test_nstep_returns_reach_the_continuous_learners(algo: str, tmp_path) -> Non
         overrides=["algo.n_step=3", "algo.gamma=0.5", "algo.learning_starts=1000", "train.eval_every=null"],
     )
     agent.train()
-    rb = agent._trainer.replay
+    rb = agent.trainer.replay
     k = rb.size
     assert k > 0 and torch.all(rb.horizon[:k] == 3)  # Pendulum never terminates inside 50 steps
     # the next obs of stored transition i is the obs of stored transition i + 3 (one env, in order)

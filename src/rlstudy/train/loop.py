@@ -7,6 +7,13 @@ The story, per iteration:
               sample -> intrinsic reward, combined rewards, IM update -> update
 then, for both: periodic evaluation, periodic checkpoint, progress display. The intrinsic stage
 (``train/intrinsic.py``) is where extrinsic and intrinsic rewards meet; learners only read ``rewards``.
+
+The trainer knows no Agent: it is handed the run's parts (config, learner, envs, normalisers, IM module,
+run directory, the run's counters ``Progress``) and two functions of the Agent's, one that evaluates and
+one that writes a checkpoint. It advances the counters; after every vector step it tells the learner
+how far the run is (``Algorithm.set_progress``, the only place it is told while training runs).
+``Callback`` hooks let a caller watch the loop (tests record actions or stop a process after a
+checkpoint) without patching the trainer.
 """
 
 from __future__ import annotations
@@ -16,31 +23,39 @@ import threading
 import time
 import warnings
 from collections import deque
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
 
+from rlstudy.algos.base import ROLLOUT_FIELDS, Algorithm, OnPolicyAlgorithm
 from rlstudy.analysis.evaluate import action_names, eval_seed
-from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig
+from rlstudy.config.defaults import is_atari
+from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig, RunConfig, remaining
 from rlstudy.data.frames import FrameReplay
+from rlstudy.data.normalize import ObsNormalizer, RewardScaler
 from rlstudy.data.nstep import NStepAccumulator
 from rlstudy.data.replay import PrioritizedReplay, ReplayBuffer, Transitions
 from rlstudy.data.rollout import Rollout
 from rlstudy.envs.state import capture as capture_envs
 from rlstudy.envs.state import restore as restore_envs
 from rlstudy.errors import RLStudyError
+from rlstudy.intrinsic import IntrinsicReturnNormalizer, IntrinsicReward
 from rlstudy.io.checkpoint import decode, encode
 from rlstudy.io.logging import RunLogger, truncate_logs
 from rlstudy.nets.heads import is_image_space
 from rlstudy.seeding import set_rng_state
 from rlstudy.train.collect import Collector, Step
 from rlstudy.train.intrinsic import IntrinsicStage
-from rlstudy.train.progress import ProgressDisplay
+from rlstudy.train.progress import Progress, ProgressDisplay
 
-if TYPE_CHECKING:
-    from rlstudy.agent import Agent
+Evaluate = Callable[[int, bool, int], dict[str, Any]]
+"""``evaluate(episodes, deterministic, seed)``: an evaluation's results (``Agent.evaluate``)."""
+Save = Callable[[str], Path]
+"""``save(tag)``: write checkpoint ``tag`` of the whole run and return its folder (``Agent.save``)."""
 
 
 def make_replay(
@@ -82,77 +97,142 @@ def waits_for_fire(envs: gym.vector.VectorEnv, env_id: str) -> bool:
     return names is not None and len(names) > 1 and names[1] == "FIRE"
 
 
+class Callback:
+    """Hooks into a running Trainer, handed to ``Agent.train(callbacks=...)`` (or ``Trainer.run``).
+
+    The trainer calls each method at one point of its loop; the defaults do nothing, so a callback
+    overrides what it needs. A hook gets the trainer and may read anything on it (``progress``, the
+    ``logger``, the learner); one that changes what the run learns breaks rule 6 (reproducible runs),
+    so hooks are for watching, recording and stopping (``trainer.request_stop()``, or ending the
+    process)."""
+
+    def on_step(self, trainer: Trainer, step: Step) -> None:
+        """After each vector step has been counted (``trainer.progress``, and the learner told) and
+        its finished episodes logged (on-policy with IM: queued until the rollout's intrinsic rewards
+        are known), before any update it leads to; ``step`` is what the collector returned."""
+
+    def on_checkpoint(self, trainer: Trainer, tag: str, path: Path) -> None:
+        """After the trainer wrote a checkpoint while it runs: ``step_N`` (periodic) or ``best``.
+        The one ``Agent.train`` writes when the run returns (``final``, or ``step_N`` after a signal)
+        comes after the loop and calls no hook."""
+
+
 class Trainer:
-    def __init__(self, agent: Agent, resume: dict[str, Any] | None = None) -> None:
-        """``resume``: what a checkpoint holds beyond the agent (trainer state, RNG, arrays); the
+    def __init__(
+        self,
+        *,
+        config: RunConfig,
+        algo: Algorithm,
+        envs: gym.vector.VectorEnv,
+        device: torch.device,
+        run_dir: Path,
+        progress: Progress,
+        evaluate: Evaluate,
+        save: Save,
+        obs_norm: ObsNormalizer | None = None,
+        reward_scaler: RewardScaler | None = None,
+        intrinsic: IntrinsicReward | None = None,
+        intrinsic_norm: IntrinsicReturnNormalizer | None = None,
+        resume: dict[str, Any] | None = None,
+    ) -> None:
+        """The run's parts, built and owned by the Agent: the trainer steps ``envs`` with ``algo``,
+        advances ``progress``, logs into ``run_dir``, calls ``evaluate`` and ``save`` when they are
+        due and passes batches through the IM module (``intrinsic``) when there is one.
+        ``resume``: what a checkpoint holds beyond those parts (trainer state, RNG, arrays); the
         trainer then continues that run exactly: logs cut back to the checkpoint, envs restored."""
-        self.agent = agent
-        cfg = agent.config
+        cfg = config
         self.cfg = cfg
-        self.algo = agent.algo
+        self.algo = algo
+        self.envs = envs
+        self.progress = progress
+        self.evaluate = evaluate
+        self.save = save
+        self.obs_norm, self.reward_scaler = obs_norm, reward_scaler
+        atari = is_atari(cfg.env.id)
         self.collector = Collector(
-            agent.envs,
-            agent.device,
+            envs,
+            device,
             seed=cfg.train.seed,
-            env_actions=agent.algo.env_actions,
-            obs_norm=agent.obs_norm,
-            reward_scaler=agent.reward_scaler,
-            clip_reward=agent.is_atari and cfg.env.atari.clip_reward,
-            life_loss_terminal=agent.is_atari and cfg.env.atari.terminal_on_life_loss,
-            fire_after_life_loss=agent.is_atari
-            and cfg.env.atari.fire_reset
-            and waits_for_fire(agent.envs, cfg.env.id),
+            env_actions=algo.env_actions,
+            obs_norm=obs_norm,
+            reward_scaler=reward_scaler,
+            clip_reward=atari and cfg.env.atari.clip_reward,
+            life_loss_terminal=atari and cfg.env.atari.terminal_on_life_loss,
+            fire_after_life_loss=atari and cfg.env.atari.fire_reset and waits_for_fire(envs, cfg.env.id),
         )
         if resume is not None:
-            truncate_logs(agent.run_dir, agent.global_step)
-        purge = agent.global_step + 1 if resume is not None else None
+            truncate_logs(run_dir, progress.global_step)
+        purge = progress.global_step + 1 if resume is not None else None
         extra: tuple[str, ...] = ("rooms",) if "MontezumaRevenge" in cfg.env.id else ()
         self.im: IntrinsicStage | None = None
-        if agent.intrinsic is not None:
-            self.im = IntrinsicStage(
-                agent.intrinsic, cfg.intrinsic, agent.intrinsic_norm, agent.envs.num_envs
-            )
+        if intrinsic is not None:
+            self.im = IntrinsicStage(intrinsic, cfg.intrinsic, intrinsic_norm, envs.num_envs)
             extra = (*extra, "intrinsic_return")
         self.pending: list[tuple[int, int, dict[str, Any]]] = []
         """On-policy with IM: (t, env, row) of episodes that ended in this rollout, written once the
         rollout's intrinsic rewards (and so their intrinsic_return) are known."""
-        self.logger = RunLogger(agent.run_dir, cfg.log.tensorboard, purge_step=purge, episode_extra=extra)
+        self.logger = RunLogger(run_dir, cfg.log.tensorboard, purge_step=purge, episode_extra=extra)
         self.recent: deque[float] = deque(maxlen=cfg.log.return_window)
-        space = agent.envs.single_observation_space
+        space = envs.single_observation_space
         obs_shape = tuple(space.shape or ())
         obs_dtype = self.collector.obs.dtype
-        act_space = agent.envs.single_action_space
+        act_space = envs.single_action_space
         act_shape = tuple(act_space.shape or ())
         act_dtype = torch.long if self.algo.discrete else torch.float32
         if self.algo.on_policy:
             assert isinstance(cfg.algo, OnPolicyConfig)
+            if not isinstance(algo, OnPolicyAlgorithm):
+                raise TypeError(f"{algo.name} is on-policy but does not follow OnPolicyAlgorithm")
+            self.on_algo = algo
             self.rollout = Rollout.allocate(
                 cfg.algo.n_steps,
-                agent.envs.num_envs,
+                envs.num_envs,
                 obs_shape,
                 obs_dtype,
                 act_shape,
                 act_dtype,
-                agent.device,
-                raw=agent.obs_norm is not None and agent.intrinsic is not None,
+                device,
+                raw=obs_norm is not None and intrinsic is not None,
                 streams=1 if self.im is None else self.im.streams,
                 gamma2=cfg.intrinsic.gamma,
             )
+            self.stores = self.rollout_stores(algo, self.rollout)
         else:
             assert isinstance(cfg.algo, OffPolicyConfig)
             self.off_cfg = cfg.algo
             self.replay, self.nstep = make_replay(
-                cfg.algo, space, act_space, agent.envs.num_envs, obs_dtype, agent.device
+                cfg.algo, space, act_space, envs.num_envs, obs_dtype, device
             )
             self.replay_beta0 = float(getattr(cfg.algo, "priority_beta", 1.0))
         # training action counts since the last update row (discrete actions): RUN_DIR/actions.csv
         n_act = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 0
-        self.action_counts = torch.zeros(n_act, dtype=torch.long, device=agent.device)
+        self.action_counts = torch.zeros(n_act, dtype=torch.long, device=device)
         self.running = False
+        self.stop_requested = False
+        self.stop_signal: int | None = None
+        """The signal (SIGINT / SIGTERM) that stopped the last ``run`` early, else None."""
+        self.reached_target_at: int | None = None
+        """The step at which an evaluation first reached ``train.stop_at_return``, else None."""
+        self.callbacks: Sequence[Callback] = ()
         self._clock = time.perf_counter()
-        self._sps_mark = (agent.global_step, self._clock)
+        self._sps_mark = (progress.global_step, self._clock)
         if resume is not None:
             self.load_state_dict(resume)
+
+    @staticmethod
+    def rollout_stores(algo: OnPolicyAlgorithm, rollout: Rollout) -> list[tuple[str, torch.Tensor]]:
+        """(name in ``act``'s extras, Rollout tensor it is stored in) for every entry the learner names
+        in ``stored_extras``; an entry the rollout has no room for is an error here, not mid-run."""
+        out = []
+        for name in algo.stored_extras:
+            field = ROLLOUT_FIELDS.get(name)
+            buf = None if field is None else getattr(rollout, field)
+            if buf is None:
+                raise RLStudyError(
+                    f"{algo.name} stores {name!r} per step, which this rollout has no room for"
+                )
+            out.append((name, buf))
+        return out
 
     # --- state ---------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -160,7 +240,7 @@ class Trainer:
         the replay position and the recent returns. Replay contents go to ``arrays()``."""
         return {
             "collector": encode(self.collector.state_dict()),
-            "envs": encode(capture_envs(self.agent.envs)),
+            "envs": encode(capture_envs(self.envs)),
             "replay": None
             if self.algo.on_policy or not self.cfg.checkpoint.save_replay
             else self.replay.position(),
@@ -179,7 +259,7 @@ class Trainer:
         state: dict[str, Any] | None = resume.get("trainer")
         envs_state = None if state is None else decode(state["envs"])
         if state is not None and envs_state is not None:
-            restore_envs(self.agent.envs, envs_state)
+            restore_envs(self.envs, envs_state)
             self.collector.load_state_dict(decode(state["collector"]))
         else:
             warnings.warn(
@@ -187,7 +267,7 @@ class Trainer:
                 "episodes; this resume is exact for the learner but not for the episodes in flight",
                 stacklevel=3,
             )
-            self.collector.reset(seed=self.cfg.train.seed + self.agent.global_step)
+            self.collector.reset(seed=self.cfg.train.seed + self.progress.global_step)
         if state is not None:
             self.recent.extend(state["recent"])
             if state["replay"] is not None and not self.algo.on_policy:
@@ -201,35 +281,44 @@ class Trainer:
         set_rng_state(resume["rng"])
 
     # --- the loop ------------------------------------------------------------------------------
-    def run(self, until: int, until_episodes: int | None = None) -> None:
+    def run(self, until: int, until_episodes: int | None = None, callbacks: Sequence[Callback] = ()) -> None:
         """Train until ``until`` environment steps or ``until_episodes`` episodes (None: no episode
-        budget), whichever comes first, or until a signal asks to stop."""
-        agent = self.agent
+        budget), whichever comes first, or until a signal or ``request_stop`` asks to stop; schedules
+        anneal over the plan, ``train.total_steps``. ``callbacks`` are called while this run lasts."""
+        p = self.progress
         episodes = until_episodes if until_episodes is not None else float("inf")
+        self.stop_requested = False
+        self.stop_signal = None
+        self.callbacks = tuple(callbacks)
         previous = self._catch_signals()
         self.running = True
         self._clock = self._flushed = time.perf_counter()
-        self._sps_mark = (agent.global_step, self._clock)
+        self._sps_mark = (p.global_step, self._clock)
         try:
-            with ProgressDisplay(until, agent.global_step, enabled=self.cfg.train.progress) as progress:
-                while agent.global_step < until and agent.episodes < episodes and not agent.stop_requested:
+            with ProgressDisplay(until, p.global_step, enabled=self.cfg.train.progress) as display:
+                while p.global_step < until and p.episodes < episodes and not self.stop_requested:
                     if self.algo.on_policy:
                         self.on_policy_iteration()
                     else:
                         self.off_policy_step()
                     self.maybe_evaluate()
                     self.maybe_checkpoint()
-                    progress.show(agent.global_step, self.recent_mean())
+                    display.show(p.global_step, self.recent_mean())
                     if time.perf_counter() - self._flushed > 5.0:  # logs readable while training runs
                         self.logger.flush()
                         self._flushed = time.perf_counter()
-                progress.show(agent.global_step, self.recent_mean(), force=True)
+                display.show(p.global_step, self.recent_mean(), force=True)
         finally:
-            agent.train_seconds = self.wall_time()
+            self.bank_time()
             self.running = False
+            self.callbacks = ()
             self.logger.flush()
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+
+    def request_stop(self) -> None:
+        """Stop the loop after the current step or rollout (the Agent then saves a checkpoint)."""
+        self.stop_requested = True
 
     def _catch_signals(self) -> dict[int, Any]:
         """SIGINT / SIGTERM ask the loop to stop after the current step or rollout; the agent then
@@ -239,8 +328,8 @@ class Trainer:
         previous: dict[int, Any] = {}
 
         def handler(signum: int, frame: Any) -> None:
-            self.agent.stop_requested = True
-            self.agent.stop_signal = signum
+            self.stop_requested = True
+            self.stop_signal = signum
             signal.signal(signum, previous[signum])
 
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -248,18 +337,22 @@ class Trainer:
         return previous
 
     def on_policy_iteration(self) -> None:
-        r = self.rollout
+        self.collect_rollout()
+        self.learn_rollout()
+
+    def collect_rollout(self) -> None:
+        """Fill ``rollout`` with T vector steps of the learner's policy (the extras it names in
+        ``stored_extras`` included) and bootstrap its end with ``value`` of the next observation."""
+        r, algo = self.rollout, self.on_algo
         for t in range(r.T):
-            s = self.collector.step(self.algo.act)
+            s = self.collector.step(algo.act)
             r.obs[t] = s.obs
             if r.raw_obs is not None:
                 assert s.raw_obs is not None
                 r.raw_obs[t] = s.raw_obs
             r.actions[t] = s.actions
-            r.logp[t] = s.extras["logp"]
-            r.values[t] = s.extras["value"]
-            if r.values2 is not None and "value2" in s.extras:  # a second value head
-                r.values2[t] = s.extras["value2"]
+            for name, buf in self.stores:
+                buf[t] = s.extras[name]
             r.extrinsic[t] = s.rewards
             r.terminated[t] = s.terminated
             r.truncated[t] = s.truncated
@@ -270,16 +363,21 @@ class Trainer:
             r.raw_next_obs[-1] = self.collector.raw_obs
         if self.action_counts.numel():
             self.action_counts += torch.bincount(r.actions[r.valid], minlength=self.action_counts.numel())
-        last = self.algo.value(self.collector.obs)  # type: ignore[attr-defined]
+        last = algo.value(self.collector.obs)
         if last.dim() == 2:  # (N, 2): both value heads bootstrap the rollout end
             r.finish(last[:, 0], last[:, 1])
         else:
             r.finish(last)
+
+    def learn_rollout(self) -> None:
+        """The collected rollout through the intrinsic stage (when there is one), then one learner
+        update on it, logged."""
+        r = self.rollout
         im_terms: dict[str, float] = {}
         if self.im is None:
             r.rewards.copy_(r.extrinsic)
         else:
-            im_terms = self.im.rollout(r, self.algo.progress_remaining)
+            im_terms = self.im.rollout(r, self.progress_remaining())
             ends = [(t, env) for t, env, _ in self.pending]
             for (_, _, row), ret in zip(
                 self.pending, self.im.episode_returns(r.intrinsic, ends), strict=True
@@ -289,10 +387,10 @@ class Trainer:
         self.log_update({**self.algo.update(r), **im_terms})
 
     def off_policy_step(self) -> None:
-        agent, cfg = self.agent, self.off_cfg
-        warm = agent.global_step < cfg.learning_starts
+        progress, cfg = self.progress, self.off_cfg
+        warm = progress.global_step < cfg.learning_starts
         policy = self.random_policy if warm else self.algo.act
-        before = agent.global_step
+        before = progress.global_step
         s = self.collector.step(policy)
         r_int = None if self.im is None else self.im.observe(s)
         # the replay stores values before the running normalisers; sampling normalises them with the
@@ -316,13 +414,13 @@ class Trainer:
             acts = s.actions if s.all_valid else s.actions[s.valid]
             self.action_counts += torch.bincount(acts.long(), minlength=self.action_counts.numel())
         # train_freq counts steps over all envs: N envs may cross several boundaries in one vector step
-        crossed = agent.global_step // cfg.train_freq - before // cfg.train_freq
-        if crossed and agent.global_step > cfg.learning_starts:
+        crossed = progress.global_step // cfg.train_freq - before // cfg.train_freq
+        if crossed and progress.global_step > cfg.learning_starts:
             n_updates = crossed * cfg.gradient_steps
             sums: dict[str, float] = {}
             per = self.replay if isinstance(self.replay, PrioritizedReplay) else None
             if per is not None:
-                frac = min(agent.global_step / max(self.cfg.train.total_steps, 1), 1.0)
+                frac = min(progress.global_step / max(self.cfg.train.total_steps, 1), 1.0)
                 per.beta = self.replay_beta0 + (1.0 - self.replay_beta0) * frac
             for _ in range(n_updates):
                 batch = self.replay.sample(cfg.batch_size)
@@ -330,12 +428,12 @@ class Trainer:
                 batch = self.normalized(batch)
                 im_terms: dict[str, float] = {}
                 if self.im is not None:
-                    keep_raw = agent.obs_norm is not None
+                    keep_raw = self.obs_norm is not None
                     im_terms = self.im.sampled(
                         batch,
                         raw_obs if keep_raw else None,
                         raw_next if keep_raw else None,
-                        self.algo.progress_remaining,
+                        self.progress_remaining(),
                     )
                 for k, x in {**self.algo.update(batch), **im_terms}.items():
                     sums[k] = sums.get(k, 0.0) + x
@@ -346,7 +444,7 @@ class Trainer:
     def normalized(self, batch: Transitions) -> Transitions:
         """A sampled batch of raw values as the learner sees them: observations and rewards through
         the running normalisers' current statistics (frozen: sampling never updates them)."""
-        norm, scaler = self.agent.obs_norm, self.agent.reward_scaler
+        norm, scaler = self.obs_norm, self.reward_scaler
         if norm is not None:
             batch.obs, batch.next_obs = norm(batch.obs, update=False), norm(batch.next_obs, update=False)
         if scaler is not None:
@@ -357,29 +455,48 @@ class Trainer:
         return self.algo.random_actions(obs.shape[0]), {}
 
     # --- bookkeeping ---------------------------------------------------------------------------
+    def progress_remaining(self) -> float:
+        """The fraction of the planned run still ahead, as the learner's schedules see it."""
+        return remaining(self.progress.global_step, self.cfg.train.total_steps)
+
     def wall_time(self) -> float:
         """Training seconds of this run so far, over all sessions, evaluation time excluded."""
         if not self.running:
-            return self.agent.train_seconds
-        return self.agent.train_seconds + (time.perf_counter() - self._clock)
+            return self.progress.train_seconds
+        return self.progress.train_seconds + (time.perf_counter() - self._clock)
+
+    def bank_time(self) -> None:
+        """Add the training seconds since the last banking to ``progress.train_seconds``."""
+        if self.running:
+            now = time.perf_counter()
+            self.progress.train_seconds += now - self._clock
+            self._clock = now
+
+    def checkpoint(self, tag: str) -> None:
+        """Write checkpoint ``tag`` through the Agent's ``save`` (time banked first, so it holds the
+        training seconds so far), then call the ``on_checkpoint`` hooks."""
+        self.bank_time()
+        path = self.save(tag)
+        for cb in self.callbacks:
+            cb.on_checkpoint(self, tag, path)
 
     def count(self, s: Step, t: int | None = None, intrinsic: torch.Tensor | None = None) -> None:
         """Advance the counters over one vector step and log the episodes it ended. With IM, an
         episode's intrinsic_return comes from ``intrinsic`` (N,) (off-policy: this step's rewards),
         or, on-policy (``t`` = the step's row in the rollout), once the rollout's are known."""
-        agent = self.agent
-        agent.global_step += self.collector.n
+        p = self.progress
+        p.global_step += self.collector.n
         sums = None
         if self.im is not None and intrinsic is not None and s.episodes:
             sums = self.im.episode_returns(intrinsic[None], [(0, ep.env) for ep in s.episodes])
         elif self.im is not None and intrinsic is not None:
             self.im.episode_returns(intrinsic[None], [])
         for k, ep in enumerate(s.episodes):
-            agent.episodes += 1
+            p.episodes += 1
             self.recent.append(ep.ret)
             row = {
-                "global_step": agent.global_step,
-                "episode": agent.episodes,
+                "global_step": p.global_step,
+                "episode": p.episodes,
                 "env": ep.env,
                 "wall_time_s": round(self.wall_time(), 4),
                 "return": ep.ret,
@@ -392,18 +509,20 @@ class Trainer:
                 self.pending.append((t, ep.env, row))
             else:
                 self.logger.episode(row)
-        self.algo.set_progress(agent.global_step, agent.episodes)
+        self.algo.set_progress(p.global_step, p.episodes, self.cfg.train.total_steps)
+        for cb in self.callbacks:
+            cb.on_step(self, s)
 
     def log_update(self, terms: dict[str, float]) -> None:
-        agent = self.agent
-        agent.updates += 1
+        p = self.progress
+        p.updates += 1
         now = time.perf_counter()
         step0, t0 = self._sps_mark
-        sps = (agent.global_step - step0) / max(now - t0, 1e-9)
-        self._sps_mark = (agent.global_step, now)
+        sps = (p.global_step - step0) / max(now - t0, 1e-9)
+        self._sps_mark = (p.global_step, now)
         row: dict[str, Any] = {
-            "global_step": agent.global_step,
-            "update": agent.updates,
+            "global_step": p.global_step,
+            "update": p.updates,
             "wall_time_s": round(self.wall_time(), 4),
             "sps": round(sps, 1),
         }
@@ -412,7 +531,7 @@ class Trainer:
         if self.action_counts.numel():
             counts = self.action_counts.tolist()
             self.logger.actions.write(
-                {"global_step": agent.global_step, **{f"action_{i}": c for i, c in enumerate(counts)}}
+                {"global_step": p.global_step, **{f"action_{i}": c for i, c in enumerate(counts)}}
             )
             self.action_counts.zero_()
 
@@ -421,47 +540,44 @@ class Trainer:
 
     def maybe_evaluate(self) -> None:
         every = self.cfg.train.eval_every
-        agent = self.agent
-        if every is None or agent.global_step // every <= agent.evals_done:
+        p = self.progress
+        if every is None or p.global_step // every <= p.evals_done:
             return
-        agent.evals_done = agent.global_step // every
+        p.evals_done = p.global_step // every
         t0 = time.perf_counter()
-        seed = eval_seed(self.cfg.train.seed, agent.evals_done)
-        result = agent.evaluate(self.cfg.train.eval_episodes, self.cfg.train.eval_deterministic, seed=seed)
+        seed = eval_seed(self.cfg.train.seed, p.evals_done)
+        result = self.evaluate(self.cfg.train.eval_episodes, self.cfg.train.eval_deterministic, seed)
         spent = time.perf_counter() - t0
         self._clock += spent  # evaluation time is not training time
         self._sps_mark = (self._sps_mark[0], self._sps_mark[1] + spent)
-        row = {"global_step": agent.global_step, "wall_time_s": round(self.wall_time(), 4)}
+        row = {"global_step": p.global_step, "wall_time_s": round(self.wall_time(), 4)}
         row.update(
             {k: result[k] for k in ("mean_return", "std_return", "min_return", "max_return", "episodes")}
         )
         self.logger.evaluation(row)
         self.logger.flush()
-        improved = agent.best_eval is None or result["mean_return"] > agent.best_eval
+        improved = p.best_eval is None or result["mean_return"] > p.best_eval
         if improved:
-            agent.best_eval = result["mean_return"]
+            p.best_eval = result["mean_return"]
             if self.cfg.checkpoint.save_best:
-                agent.save("best")
+                self.checkpoint("best")
         target = self.cfg.train.stop_at_return
         if target is not None and result["mean_return"] >= target:
-            agent.stop_requested = True
-            agent.reached_target_at = agent.global_step
+            self.stop_requested = True
+            self.reached_target_at = p.global_step
 
     def maybe_checkpoint(self) -> None:
-        agent, ck = self.agent, self.cfg.checkpoint
+        p, ck = self.progress, self.cfg.checkpoint
         due = False
-        if ck.every_steps is not None and agent.global_step // ck.every_steps > agent.checkpoints_done:
-            agent.checkpoints_done = agent.global_step // ck.every_steps
+        if ck.every_steps is not None and p.global_step // ck.every_steps > p.checkpoints_done:
+            p.checkpoints_done = p.global_step // ck.every_steps
             due = True
-        if (
-            ck.every_episodes is not None
-            and agent.episodes // ck.every_episodes > agent.episode_checkpoints_done
-        ):
-            agent.episode_checkpoints_done = agent.episodes // ck.every_episodes
+        if ck.every_episodes is not None and p.episodes // ck.every_episodes > p.episode_checkpoints_done:
+            p.episode_checkpoints_done = p.episodes // ck.every_episodes
             due = True
         if due:
             self.logger.flush()
-            agent.save(f"step_{agent.global_step}")
+            self.checkpoint(f"step_{p.global_step}")
 
     def close(self) -> None:
         self.logger.close()
