@@ -1,4 +1,5 @@
-"""REINFORCE and A2C: losses against hand-computed values, masking, checkpoint roundtrip, smoke runs."""
+"""REINFORCE and A2C: losses against hand-computed values, masking, checkpoint roundtrip, smoke runs;
+the on-policy contract (PPO too)."""
 
 from __future__ import annotations
 
@@ -331,3 +332,39 @@ def test_reinforce_adds_the_second_streams_return_without_episode_cuts() -> None
     # G2 (Monte-Carlo to the rollout end, autoreset step skipped, gamma2 0.5): 0.5 + 0.5 * 1 = 1.0; 1.0
     w0, w2 = 3.7 - 0.5 + 1.0, 3.8 - 1.0 + 1.0
     assert t["loss_policy"].item() == pytest.approx(-(w0 * -0.1 + w2 * -0.3) / 2)
+
+
+@pytest.mark.parametrize(
+    ("kind", "heads"), [("ppo", 1), ("ppo", 2), ("a2c", 1), ("a2c", 2), ("reinforce", 1)]
+)
+def test_act_extras_are_what_the_learner_says_it_stores(kind: str, heads: int) -> None:
+    """The on-policy contract (algos/base.py, OnPolicyAlgorithm): ``act``'s extras hold exactly the
+    entries of ``stored_extras`` (value2 with a second value head), each (N,), and the trainer finds a
+    Rollout field for each; ``value`` is (N,) or (N, 2)."""
+    from rlstudy.algos.base import OnPolicyAlgorithm
+    from rlstudy.algos.ppo import PPO, PPOConfig
+    from rlstudy.errors import RLStudyError
+    from rlstudy.train.loop import Trainer
+
+    kw = {} if heads == 1 else {"value_heads": 2}
+    net = NetConfig(hidden=[8])
+    cls, cfg = {
+        "ppo": (PPO, PPOConfig(net=net, **kw)),
+        "a2c": (A2C, A2CConfig(net=net, **kw)),
+        "reinforce": (Reinforce, ReinforceConfig(net=net)),
+    }[kind]
+    algo = cls(cfg, OBS, DISCRETE, torch.device("cpu"), 1000)
+    assert isinstance(algo, OnPolicyAlgorithm)
+    obs = torch.randn(4, 3)
+    _, extras = algo.act(obs)
+    assert set(extras) == set(algo.stored_extras)
+    assert all(v.shape == (4,) for v in extras.values())
+    assert algo.value(obs).shape == ((4,) if heads == 1 else (4, 2))
+    r = Rollout.allocate(5, 4, (3,), torch.float32, (), torch.long, torch.device("cpu"), streams=heads)
+    stores = Trainer.rollout_stores(algo, r)
+    assert [name for name, _ in stores] == list(algo.stored_extras)
+    if heads == 2:  # a learner that stores a second value needs a rollout with a second stream
+        with pytest.raises(RLStudyError, match="value2"):
+            Trainer.rollout_stores(
+                algo, Rollout.allocate(5, 4, (3,), torch.float32, (), torch.long, torch.device("cpu"))
+            )
