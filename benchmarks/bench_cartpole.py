@@ -1,4 +1,4 @@
-"""Wall-clock benchmark: rlstudy vs Stable-Baselines3 on CartPole-v1, PPO and DQN.
+"""Wall-clock benchmark: rlstudy vs Stable-Baselines3 and Tianshou on CartPole-v1, PPO and DQN.
 
 For every algorithm x library x seed, train until a periodic deterministic evaluation (20 episodes,
 every 5,000 env steps, on a separate env) reaches a mean return of 475, or until the step budget
@@ -7,7 +7,8 @@ libraries the same way. Each run is a fresh subprocess of this script (``--worke
 torch thread settings and other process-global state never leak from one library to the other.
 
 Usage:
-    python benchmarks/bench_cartpole.py [--seeds 0 1 2] [--algos ppo dqn] [--budget 100000] [--out PATH]
+    python benchmarks/bench_cartpole.py [--seeds 0 1 2] [--algos ppo dqn] [--libs rlstudy sb3 tianshou]
+        [--budget 100000] [--out PATH]
 
 Prints a Markdown table and writes JSON (default ``benchmarks/results/cartpole.json``).
 """
@@ -37,7 +38,7 @@ TORCH_THREADS = 1
 DEFAULT_BUDGET = 100_000
 # zoo's DQN reaches its final epsilon at 0.16 x 50k = 8,000 steps; the SB3 fraction is rescaled to the budget.
 DQN_EPSILON_DECAY_STEPS = 8_000
-LIBRARIES = ("rlstudy", "sb3")
+LIBRARIES = ("rlstudy", "sb3", "tianshou")
 ALGOS = ("ppo", "dqn")
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "cartpole.json"
 
@@ -52,47 +53,23 @@ def final_eval_seed(seed: int) -> int:
     return 900_000 + seed
 
 
-# --- SB3 hyperparameters: rl-baselines3-zoo hyperparams/{ppo,dqn}.yml, CartPole-v1 ---------------------
+# --- recipes -----------------------------------------------------------------------------------------
 def sb3_hyperparameters(algo: str, budget: int) -> dict[str, Any]:
-    """JSON-able description of the SB3 settings (schedules as strings)."""
-    if algo == "ppo":
-        return {
-            "n_envs": 8,
-            "vec_env": "DummyVecEnv",
-            "policy": "MlpPolicy",
-            "n_steps": 32,
-            "batch_size": 256,
-            "gae_lambda": 0.8,
-            "gamma": 0.98,
-            "n_epochs": 20,
-            "ent_coef": 0.0,
-            "learning_rate": "lin_0.001",
-            "clip_range": "lin_0.2",
-        }
-    return {
-        "n_envs": 1,
-        "policy": "MlpPolicy",
-        "learning_rate": 2.3e-3,
-        "batch_size": 64,
-        "buffer_size": 100_000,
-        "learning_starts": 1_000,
-        "gamma": 0.99,
-        "target_update_interval": 10,
-        "train_freq": 256,
-        "gradient_steps": 128,
-        "exploration_fraction": min(1.0, DQN_EPSILON_DECAY_STEPS / budget),
-        "exploration_final_eps": 0.04,
-        "policy_kwargs": {"net_arch": [256, 256]},
-    }
+    """The zoo's CartPole-v1 entry (zoo_recipes.ZOO: hyperparams/ppo.yml, dqn.yml) as run here: DQN's
+    exploration_fraction rescaled so that epsilon still reaches its end at 8,000 steps of ``budget``."""
+    from zoo_recipes import zoo_entry
+
+    hp = zoo_entry(algo, ENV_ID)
+    if algo == "dqn":
+        hp["exploration_fraction"] = min(1.0, DQN_EPSILON_DECAY_STEPS / budget)
+    return hp
 
 
-def linear_schedule(initial: float):
-    """The zoo's ``lin_<x>``: SB3 calls it with progress_remaining, 1 -> 0 over the run."""
+def tianshou_hyperparameters(algo: str) -> dict[str, Any]:
+    """Tianshou's test/discrete recipe (tianshou_recipes.RECIPES: test_ppo_discrete.py, test_dqn.py)."""
+    from tianshou_recipes import RECIPES
 
-    def schedule(progress_remaining: float) -> float:
-        return progress_remaining * initial
-
-    return schedule
+    return dict(RECIPES[algo])
 
 
 # --- workers (run in a fresh subprocess each) -------------------------------------------------------
@@ -163,7 +140,6 @@ def run_sb3(algo: str, seed: int, budget: int, device: str) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(TORCH_THREADS)
-    from stable_baselines3 import DQN, PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
@@ -226,45 +202,13 @@ def run_sb3(algo: str, seed: int, budget: int, device: str) -> dict[str, Any]:
                 self.maybe_evaluate()  # the policy after the last update, as rlstudy evaluates it
             self.train_s = self.training_seconds()
 
+    from zoo_recipes import sb3_model
+
     hp = sb3_hyperparameters(algo, budget)
     t_start = time.perf_counter()
-    env = make_vec_env(ENV_ID, n_envs=hp["n_envs"], seed=seed, vec_env_cls=DummyVecEnv)
+    model, _ = sb3_model(algo, ENV_ID, seed, device, **hp)
+    env = model.get_env()
     eval_env = make_vec_env(ENV_ID, n_envs=1, seed=periodic_eval_seed(seed), vec_env_cls=DummyVecEnv)
-    if algo == "ppo":
-        model: Any = PPO(
-            hp["policy"],
-            env,
-            n_steps=hp["n_steps"],
-            batch_size=hp["batch_size"],
-            gae_lambda=hp["gae_lambda"],
-            gamma=hp["gamma"],
-            n_epochs=hp["n_epochs"],
-            ent_coef=hp["ent_coef"],
-            learning_rate=linear_schedule(0.001),
-            clip_range=linear_schedule(0.2),
-            seed=seed,
-            device=device,
-            verbose=0,
-        )
-    else:
-        model = DQN(
-            hp["policy"],
-            env,
-            learning_rate=hp["learning_rate"],
-            batch_size=hp["batch_size"],
-            buffer_size=hp["buffer_size"],
-            learning_starts=hp["learning_starts"],
-            gamma=hp["gamma"],
-            target_update_interval=hp["target_update_interval"],
-            train_freq=hp["train_freq"],
-            gradient_steps=hp["gradient_steps"],
-            exploration_fraction=hp["exploration_fraction"],
-            exploration_final_eps=hp["exploration_final_eps"],
-            policy_kwargs=hp["policy_kwargs"],
-            seed=seed,
-            device=device,
-            verbose=0,
-        )
     callback = ThresholdEval(eval_env, on_policy=algo == "ppo")
     model.learn(total_timesteps=budget, callback=callback)
     final_env = make_vec_env(ENV_ID, n_envs=1, seed=final_eval_seed(seed), vec_env_cls=DummyVecEnv)
@@ -291,8 +235,35 @@ def run_sb3(algo: str, seed: int, budget: int, device: str) -> dict[str, Any]:
     }
 
 
+def run_tianshou(algo: str, seed: int, budget: int, device: str) -> dict[str, Any]:
+    """Tianshou's test/discrete recipe under the same protocol (tianshou_recipes.tianshou_to_threshold: its
+    own loop over Tianshou's Collector and algorithm.update, evaluation excluded from the clock). CPU only."""
+    import torch
+
+    torch.set_num_threads(TORCH_THREADS)
+    if device != "cpu":
+        raise ValueError("the Tianshou recipes here run on the CPU only")
+    from tianshou_recipes import tianshou_to_threshold
+
+    t_start = time.perf_counter()
+    r = tianshou_to_threshold(
+        algo, seed, ENV_ID, THRESHOLD, EVAL_EVERY, EVAL_EPISODES, budget, final_episodes=FINAL_EVAL_EPISODES
+    )
+    return {
+        "reached_step": r["step"],
+        "time_to_threshold_s": r["seconds"] if r["reached"] else None,
+        "train_s": r["train_s"],
+        "steps_done": r["steps"],
+        "final_mean_return": r["final"],
+        "final_std_return": r["final_std"],
+        "total_wall_s": time.perf_counter() - t_start,
+        "evals": r["evals"],
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
 def worker(args: argparse.Namespace) -> None:
-    fn = run_rlstudy if args.worker == "rlstudy" else run_sb3
+    fn = {"rlstudy": run_rlstudy, "sb3": run_sb3, "tianshou": run_tianshou}[args.worker]
     result = fn(args.algo, args.seed, args.budget, args.device)
     Path(args.result).write_text(json.dumps(result))
 
@@ -333,11 +304,11 @@ def run_one(lib: str, algo: str, seed: int, budget: int, device: str) -> dict[st
     return record
 
 
-def summarize(runs: list[dict[str, Any]], algos: list[str]) -> list[dict[str, Any]]:
+def summarize(runs: list[dict[str, Any]], algos: list[str], libs: list[str]) -> list[dict[str, Any]]:
     out = []
     for algo in algos:
         row: dict[str, Any] = {"algo": algo}
-        for lib in LIBRARIES:
+        for lib in libs:
             ok = [r for r in runs if r["algo"] == algo and r["library"] == lib and "error" not in r]
             times = [r["time_s"] for r in ok]
             steps = [r["reached_step"] for r in ok if r["reached"]]
@@ -349,8 +320,10 @@ def summarize(runs: list[dict[str, Any]], algos: list[str]) -> list[dict[str, An
                 # True when some run never reached the threshold: its time is its full training time.
                 "includes_unreached": any(not r["reached"] for r in ok),
             }
-        a, b = row["rlstudy"]["median_time_s"], row["sb3"]["median_time_s"]
-        row["ratio_rlstudy_over_sb3"] = a / b if a is not None and b else None
+        for peer in libs:
+            if peer != "rlstudy" and "rlstudy" in libs:
+                a, b = row["rlstudy"]["median_time_s"], row[peer]["median_time_s"]
+                row[f"ratio_rlstudy_over_{peer}"] = a / b if a is not None and b else None
         out.append(row)
     return out
 
@@ -359,7 +332,7 @@ def fmt(x: float | None, spec: str = ".2f") -> str:
     return "-" if x is None else format(x, spec)
 
 
-def markdown(runs: list[dict[str, Any]], summary: list[dict[str, Any]], budget: int) -> str:
+def markdown(runs: list[dict[str, Any]], summary: list[dict[str, Any]], budget: int, libs: list[str]) -> str:
     lines = [
         f"### CartPole-v1: time to deterministic eval mean >= {THRESHOLD:g} "
         f"({EVAL_EPISODES} episodes every {EVAL_EVERY:,} steps, budget {budget:,} steps, "
@@ -379,20 +352,18 @@ def markdown(runs: list[dict[str, Any]], summary: list[dict[str, Any]], budget: 
             f"| {fmt(r['train_s'])} | {r['final_mean_return']:.1f} ± {r['final_std_return']:.1f} "
             f"| {fmt(r['total_wall_s'])} |"
         )
-    lines += [
-        "",
-        "| algo | rlstudy median (s) | rlstudy reached | SB3 median (s) | SB3 reached | rlstudy / SB3 |",
-        "|---|---:|:---:|---:|:---:|---:|",
-    ]
+    ratios = [k for k in summary[0] if k.startswith("ratio_")] if summary else []
+    head = "".join(f" {lib} median (s) | {lib} reached |" for lib in libs)
+    head += "".join(f" rlstudy / {k.removeprefix('ratio_rlstudy_over_')} |" for k in ratios)
+    lines += ["", "| algo |" + head, "|---|" + "---:|:---:|" * len(libs) + "---:|" * len(ratios)]
     for s in summary:
         cells = []
-        for lib in LIBRARIES:
+        for lib in libs:
             d = s[lib]
             flag = " †" if d["includes_unreached"] else ""
             cells += [fmt(d["median_time_s"]) + flag, f"{d['reached']}/{d['runs']}"]
-        lines.append(
-            f"| {s['algo']} | " + " | ".join(cells) + f" | {fmt(s['ratio_rlstudy_over_sb3'], '.2f')} |"
-        )
+        cells += [fmt(s[k], ".2f") for k in ratios]
+        lines.append(f"| {s['algo']} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "Times are training seconds with evaluation excluded. † a median over runs of which some never "
@@ -405,7 +376,7 @@ def versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {"python": platform.python_version()}
-    for pkg in ("rlstudy", "stable-baselines3", "torch", "gymnasium", "numpy"):
+    for pkg in ("rlstudy", "stable-baselines3", "tianshou", "torch", "gymnasium", "numpy"):
         try:
             out[pkg] = version(pkg)
         except PackageNotFoundError:
@@ -417,6 +388,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
+    p.add_argument("--libs", nargs="+", choices=LIBRARIES, default=list(LIBRARIES))
     p.add_argument("--budget", type=int, default=DEFAULT_BUDGET, help="env steps per run (default 100000)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON results path")
     p.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="torch device for both libraries")
@@ -433,7 +405,7 @@ def main(argv: list[str] | None = None) -> int:
 
     started = datetime.now(UTC).isoformat(timespec="seconds")
     runs: list[dict[str, Any]] = []
-    plan = [(algo, seed, lib) for algo in args.algos for seed in args.seeds for lib in LIBRARIES]
+    plan = [(algo, seed, lib) for algo in args.algos for seed in args.seeds for lib in args.libs]
     for i, (algo, seed, lib) in enumerate(plan, 1):
         print(f"[{i}/{len(plan)}] {algo} {lib} seed {seed} ...", file=sys.stderr, flush=True)
         r = run_one(lib, algo, seed, args.budget, args.device)
@@ -448,8 +420,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         runs.append(r)
 
-    summary = summarize(runs, args.algos)
-    print(markdown(runs, summary, args.budget))
+    summary = summarize(runs, args.algos, args.libs)
+    print(markdown(runs, summary, args.budget, args.libs))
     report = {
         "benchmark": "cartpole_time_to_threshold",
         "started_utc": started,
@@ -463,11 +435,13 @@ def main(argv: list[str] | None = None) -> int:
             "budget": args.budget,
             "seeds": args.seeds,
             "algos": args.algos,
+            "libs": args.libs,
             "device": args.device,
             "torch_threads": TORCH_THREADS,
             "rlstudy": "built-in CartPole-v1 defaults; only train.stop_at_return/eval_every/eval_episodes, "
             "log.tensorboard=false and total_steps=budget set",
             "sb3": {algo: sb3_hyperparameters(algo, args.budget) for algo in args.algos},
+            "tianshou": {algo: tianshou_hyperparameters(algo) for algo in args.algos},
         },
         "machine": {
             "platform": platform.platform(),

@@ -10,7 +10,7 @@ SAC update of the same size, timed alone, plus bare env steps, for the same work
 Each run is a fresh subprocess with torch.set_num_threads(1).
 
 Usage: python benchmarks/bench_continuous.py [--seeds 0 1 2] [--algos sac td3 ddpg] [--libs rlstudy sb3 tianshou]
-       [--sac-steps 3000]
+       [--sac-steps 3000] [--budget 20000] [--out PATH]
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ EVAL_EVERY, EVAL_EPISODES, BUDGET = 2_000, 10, 20_000
 OUT = Path(__file__).resolve().parent / "results" / "continuous.json"
 
 
-def rlstudy_to_threshold(algo: str, seed: int) -> dict[str, Any]:
+def rlstudy_to_threshold(algo: str, seed: int, budget: int = BUDGET) -> dict[str, Any]:
     import rlstudy
     from rlstudy.io.logging import read_csv
 
@@ -50,7 +51,7 @@ def rlstudy_to_threshold(algo: str, seed: int) -> dict[str, Any]:
                 "checkpoint.save_best=false",
             ],
         )
-        agent.train(BUDGET)
+        agent.train(budget)
         rows = read_csv(agent.run_dir / "evals.csv")
         hit = next((r for r in rows if float(r["mean_return"]) >= THRESHOLD), None)
         final = agent.evaluate(EVAL_EPISODES, seed=900_000 + seed)["mean_return"]
@@ -65,33 +66,16 @@ def rlstudy_to_threshold(algo: str, seed: int) -> dict[str, Any]:
 
 
 def sb3_model(algo: str, env: Any, seed: int, exact: bool = False) -> Any:
-    import numpy as np
-    from stable_baselines3 import DDPG, SAC, TD3
-    from stable_baselines3.common.noise import NormalActionNoise
+    if exact:  # SAC at SB3's own defaults: batch 256, [256, 256], one gradient step per env step
+        from stable_baselines3 import SAC
 
-    if algo == "sac":
-        if exact:  # SB3's own defaults: batch 256, [256, 256], one gradient step per env step
-            return SAC("MlpPolicy", env, learning_starts=100, seed=seed, device="cpu")
-        return SAC("MlpPolicy", env, learning_rate=1e-3, seed=seed, device="cpu")  # zoo sac.yml Pendulum-v1
-    noise = NormalActionNoise(np.zeros(1), 0.1 * np.ones(1))  # zoo td3.yml / ddpg.yml Pendulum-v1
-    cls = TD3 if algo == "td3" else DDPG
-    return cls(
-        "MlpPolicy",
-        env,
-        gamma=0.98,
-        buffer_size=200_000,
-        learning_starts=10_000,
-        action_noise=noise,
-        gradient_steps=1,
-        train_freq=1,
-        learning_rate=1e-3,
-        policy_kwargs={"net_arch": [400, 300]},
-        seed=seed,
-        device="cpu",
-    )
+        return SAC("MlpPolicy", env, learning_starts=100, seed=seed, device="cpu")
+    from zoo_recipes import sb3_model as zoo_model
+
+    return zoo_model(algo, ENV, seed, env=env)[0]  # zoo sac.yml / td3.yml / ddpg.yml Pendulum-v1
 
 
-def sb3_to_threshold(algo: str, seed: int) -> dict[str, Any]:
+def sb3_to_threshold(algo: str, seed: int, budget: int = BUDGET) -> dict[str, Any]:
     import gymnasium as gym
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.evaluation import evaluate_policy
@@ -119,7 +103,7 @@ def sb3_to_threshold(algo: str, seed: int) -> dict[str, Any]:
 
     model = sb3_model(algo, gym.make(ENV), seed)
     clock = Clock()
-    model.learn(BUDGET, callback=clock)
+    model.learn(budget, callback=clock)
     final_env = gym.make(ENV)
     final_env.reset(seed=900_000 + seed)
     final, _ = evaluate_policy(model, final_env, EVAL_EPISODES, deterministic=True)
@@ -233,20 +217,19 @@ def throughput(lib: str, steps: int) -> dict[str, Any]:
     return {"sps": steps / (update_s + env_s), "update_ms": 1e3 * update_s / (steps - 100), "env_s": env_s}
 
 
-def worker(kind: str, lib: str, algo: str, n: int) -> None:
+def worker(kind: str, lib: str, algo: str, n: int, budget: int) -> None:
     import torch
 
     torch.set_num_threads(1)
     if kind == "threshold":
         if lib == "tianshou":
-            sys.path.insert(0, str(Path(__file__).resolve().parent))
             from tianshou_recipes import tianshou_to_threshold
 
-            out = tianshou_to_threshold(algo, n, ENV, THRESHOLD, EVAL_EVERY, EVAL_EPISODES, BUDGET)
+            out = tianshou_to_threshold(algo, n, ENV, THRESHOLD, EVAL_EVERY, EVAL_EPISODES, budget)
             print(json.dumps(out))
             return
         fn = rlstudy_to_threshold if lib == "rlstudy" else sb3_to_threshold
-        print(json.dumps(fn(algo, n)))
+        print(json.dumps(fn(algo, n, budget)))
     else:
         print(json.dumps(throughput(lib, n)))
 
@@ -258,30 +241,53 @@ def call(*args: str) -> dict[str, Any]:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+def summarize(runs: list[dict[str, Any]], algos: list[str], libs: list[str]) -> list[dict[str, Any]]:
+    """Per algorithm and library: runs, how many reached the threshold, the median seconds (runs that never
+    reached it count their full training time: ``includes_unreached``)."""
+    out = []
+    for algo in algos:
+        row: dict[str, Any] = {"algo": algo}
+        for lib in libs:
+            mine = [r for r in runs if r["algo"] == algo and r["lib"] == lib]
+            row[lib] = {
+                "runs": len(mine),
+                "reached": sum(r["reached"] for r in mine),
+                "median_time_s": statistics.median(r["seconds"] for r in mine) if mine else None,
+                "includes_unreached": any(not r["reached"] for r in mine),
+            }
+        out.append(row)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--algos", nargs="+", default=["sac", "td3", "ddpg"])
     ap.add_argument("--libs", nargs="+", default=["rlstudy", "sb3", "tianshou"])
     ap.add_argument("--sac-steps", type=int, default=3_000)
+    ap.add_argument("--budget", type=int, default=BUDGET, help="env steps per run at most (default 20000)")
     ap.add_argument("--out", type=Path, default=OUT)
-    ap.add_argument("--worker", nargs=4)
+    ap.add_argument("--worker", nargs=5)
     a = ap.parse_args()
     if a.worker:
-        worker(a.worker[0], a.worker[1], a.worker[2], int(a.worker[3]))
+        worker(a.worker[0], a.worker[1], a.worker[2], int(a.worker[3]), int(a.worker[4]))
         return 0
+    started = datetime.now(UTC).isoformat(timespec="seconds")
     runs: list[dict[str, Any]] = []
     for algo in a.algos:
         for seed in a.seeds:
             for lib in a.libs:
                 print(f"{algo} {lib} seed {seed} ...", file=sys.stderr, flush=True)
-                r = {"algo": algo, "lib": lib, "seed": seed, **call("threshold", lib, algo, str(seed))}
+                r = {"algo": algo, "lib": lib, "seed": seed}
+                r.update(call("threshold", lib, algo, str(seed), str(a.budget)))
                 print(f"    {r}", file=sys.stderr, flush=True)
                 runs.append(r)
-    thr = {lib: call("throughput", lib, "sac", str(a.sac_steps)) for lib in ("ceiling", "rlstudy", "sb3")}
+    thr = {
+        lib: call("throughput", lib, "sac", str(a.sac_steps), "0") for lib in ("ceiling", "rlstudy", "sb3")
+    }
     lines = [
         f"### {ENV}: training seconds to a deterministic evaluation mean >= {THRESHOLD:g} "
-        f"({EVAL_EPISODES} episodes every {EVAL_EVERY:,} steps, budget {BUDGET:,}, torch threads 1)",
+        f"({EVAL_EPISODES} episodes every {EVAL_EVERY:,} steps, budget {a.budget:,}, torch threads 1)",
         "",
         "| algo | library | seed | reached at step | seconds | final eval |",
         "|---|---|---:|---:|---:|---:|",
@@ -301,11 +307,10 @@ def main() -> int:
         + " |",
         "|---|" + "---:|" * (len(a.libs) + len(peers)),
     ]
-    for algo in a.algos:
-        med = {
-            lib: statistics.median(r["seconds"] for r in runs if r["algo"] == algo and r["lib"] == lib)
-            for lib in a.libs
-        }
+    summary = summarize(runs, a.algos, a.libs)
+    for row in summary:
+        algo = row["algo"]
+        med = {lib: row[lib]["median_time_s"] for lib in a.libs}
         cells = [f"{med[lib]:.1f}" for lib in a.libs]
         if "rlstudy" in med:
             cells += [f"{med['rlstudy'] / med[lib]:.2f}" for lib in peers]
@@ -319,7 +324,21 @@ def main() -> int:
     ]
     print("\n".join(lines))
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps({"runs": runs, "throughput": thr}, indent=2))
+    settings = {
+        "env_id": ENV,
+        "threshold": THRESHOLD,
+        "eval_every": EVAL_EVERY,
+        "eval_episodes": EVAL_EPISODES,
+    }
+    settings |= {"budget": a.budget, "seeds": a.seeds, "algos": a.algos, "libs": a.libs, "torch_threads": 1}
+    report = {
+        "started_utc": started,
+        "settings": settings,
+        "runs": runs,
+        "summary": summary,
+        "throughput": thr,
+    }
+    a.out.write_text(json.dumps(report, indent=2))
     return 0
 
 

@@ -51,33 +51,45 @@ def default_budget(algo: str, env_id: str, overrides: list[str]) -> int:
     return build_config(algo, env_id, None, overrides, quiet=True).train.total_steps
 
 
-def startup_seconds(algo: str, env_id: str, folder: Path, overrides: list[str]) -> float:
-    """Wall time of the same command for one step without periodic evaluation."""
-    run = folder / f"{algo}-{env_id}-startup"
-    cmd = [rlstudy_bin(), "train", algo, env_id, "--steps", "1", "--run-dir", str(run), "--quiet"]
-    for o in [*overrides, "log.tensorboard=false", "train.eval_every=null"]:
+def train_command(
+    algo: str, env_id: str, seed: int, steps: int, run: Path, overrides: list[str]
+) -> list[str]:
+    """`rlstudy train ALGO ENV` as a user runs it (quiet, no TensorBoard), into ``run``."""
+    cmd = [rlstudy_bin(), "train", algo, env_id, "--seed", str(seed), "--steps", str(steps)]
+    cmd += ["--run-dir", str(run), "--quiet"]
+    for o in ["log.tensorboard=false", *overrides]:
         cmd += ["--set", o]
+    return cmd
+
+
+def timed(cmd: list[str]) -> float:
+    """Wall seconds of a command in a fresh process, process start included."""
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return time.perf_counter() - t0
+
+
+def final_progress(run: Path) -> tuple[int, float]:
+    """The env steps of a run's final checkpoint and the training seconds rlstudy logged (evaluation excluded)."""
+    import torch
+
+    meta = json.loads((run / "checkpoints" / "final" / "meta.json").read_text())
+    state = torch.load(run / "checkpoints" / "final" / "state.pt", weights_only=True, map_location="cpu")
+    return int(meta["global_step"]), float(state["counters"]["elapsed_s"])
+
+
+def startup_seconds(algo: str, env_id: str, folder: Path, overrides: list[str]) -> float:
+    """Wall time of the same command for one step without periodic evaluation."""
+    run = folder / f"{algo}-{env_id}-startup"
+    return timed(train_command(algo, env_id, 0, 1, run, [*overrides, "train.eval_every=null"]))
 
 
 def run_one(
     algo: str, env_id: str, seed: int, steps: int, folder: Path, overrides: list[str], startup: float
 ) -> dict[str, Any]:
     run = folder / f"{algo}-{env_id}-s{seed}"
-    cmd = [rlstudy_bin(), "train", algo, env_id, "--seed", str(seed), "--steps", str(steps)]
-    cmd += ["--run-dir", str(run), "--quiet", "--set", "log.tensorboard=false"]
-    for o in overrides:
-        cmd += ["--set", o]
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    meta = json.loads((run / "checkpoints" / "final" / "meta.json").read_text())
-    import torch
-
-    state = torch.load(run / "checkpoints" / "final" / "state.pt", weights_only=True, map_location="cpu")
-    train_s = float(state["counters"]["elapsed_s"])
+    wall = timed(train_command(algo, env_id, seed, steps, run, overrides))
+    steps_done, train_s = final_progress(run)
     out = subprocess.run(
         [rlstudy_bin(), "evaluate", str(run), "--episodes", "20", "--seed", str(900_000 + seed), "--json"],
         check=True,
@@ -89,7 +101,7 @@ def run_one(
         "algo": algo,
         "env": env_id,
         "seed": seed,
-        "steps": int(meta["global_step"]),
+        "steps": steps_done,
         "wall_s": round(wall, 1),
         "train_s": round(train_s, 1),
         "startup_s": round(startup, 1),
