@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_atari.py
 	$(BIN)/python benchmarks/bench_continuous.py
 	$(BIN)/python benchmarks/bench_halfcheetah.py --libs rlstudy sb3 tianshou
+	$(BIN)/python benchmarks/bench_peers.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
