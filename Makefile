@@ -37,7 +37,7 @@ test: lint typecheck
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow tests
 
-# side by side with Stable-Baselines3 and Tianshou (bench-only dependencies); about 1.5 hours on 2 cores
+# side by side with Stable-Baselines3 and Tianshou (bench-only dependencies); about 3 hours on 2 quiet cores
 bench: $(STAMP)
 	$(BIN)/pip install -q -c constraints.txt -e ".[bench]"
 	$(BIN)/python benchmarks/bench_cartpole.py
