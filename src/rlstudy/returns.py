@@ -53,38 +53,33 @@ def gae(
 
 def nstep(
     rewards: torch.Tensor,
-    next_values: torch.Tensor,
     terminated: torch.Tensor,
     truncated: torch.Tensor,
     gamma: float,
-    n: int,
-) -> torch.Tensor:
-    """n-step bootstrapped returns, (T, N).
+    available: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """n-step returns of windows, (n, B): column b holds the steps t, t+1, ..., t+n-1 of one env
+    from a step t (a replay builds them when it samples, ``data/replay.py``).
 
-    G_t = sum_{k<m} gamma^k r_{t+k} + gamma^m (1 - terminated_{t+m-1}) V(s_{t+m}),
-    where m <= n stops early at the end of an episode (terminated or truncated) or of the batch.
+    The window runs over m <= n steps: while steps are ``available`` (stored, in order, within the
+    replay; step 0 always is) and up to its first terminated or truncated step, never past it.
+        G = sum_{k<m} gamma^k r_{t+k}
+    Returns (G (B,), m (B,) long). The n-step target is G + gamma^m (1 - terminated_{t+m-1}) V(s_{t+m}):
+    a termination within the window cuts the bootstrap, a truncation keeps it (rule 1). This is the
+    one n-step formula: replays and ``Transitions.fold`` (per-step rewards combined first) use it.
     """
-    if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
     _check("rewards", rewards)
-    _check("next_values", next_values)
-    T = rewards.shape[0]
+    _check("terminated", terminated)
+    _check("truncated", truncated)
     done = terminated.bool() | truncated.bool()
-    out = torch.empty_like(rewards)
-    for t in range(T):
-        ret = torch.zeros_like(rewards[0])
-        scale = torch.ones_like(rewards[0])
-        alive = torch.ones_like(rewards[0], dtype=torch.bool)
-        boot = torch.zeros_like(rewards[0])
-        for k in range(min(n, T - t)):
-            s = t + k
-            ret = ret + torch.where(alive, scale * rewards[s], 0.0)
-            last = alive & (done[s] | (k == min(n, T - t) - 1))
-            boot = torch.where(last, scale * gamma * (1.0 - terminated[s].float()) * next_values[s], boot)
-            scale = scale * gamma
-            alive = alive & ~done[s]
-        out[t] = ret + boot
-    return out
+    # step k is summed when steps 0..k are available and none of steps 0..k-1 ended the episode
+    go = torch.cat([torch.ones_like(done[:1]), ~done[:-1]], 0)
+    if available is not None:
+        go = go & available.bool()
+    alive = go.cummin(0).values
+    discounts = rewards.new_tensor([gamma**k for k in range(rewards.shape[0])])
+    ret = (torch.where(alive, rewards, 0.0) * discounts[:, None]).sum(0)
+    return ret, alive.sum(0)
 
 
 def discounted(

@@ -283,3 +283,38 @@ def test_enospc_during_save_keeps_previous_checkpoint(
     again = rlstudy.load(tmp_path / "run")
     assert again.global_step >= 512
     again.close()
+
+
+def test_checkpoint_from_before_sample_time_nstep_resumes(tmp_path: Path) -> None:
+    """Checkpoints written while n-step sums were built when stored carry the trainer's pending
+    steps (``nstep``) and a ``replay_horizon`` file: a 1-step run's resumes as before, both ignored;
+    a replay of stored n-step sums cannot be taken apart again and is refused with one message."""
+    import shutil
+
+    import numpy as np
+
+    from rlstudy.errors import RLStudyError
+
+    over = ["log.tensorboard=false", "train.eval_every=null", "algo.learning_starts=100"]
+    agent = rlstudy.create(
+        "dqn", "CartPole-v1", run_dir=tmp_path / "new", quiet=True, seed=1, total_steps=300, overrides=over
+    )
+    agent.train()
+    agent.close()
+    shutil.copytree(tmp_path / "new", tmp_path / "old")
+    ckpt = tmp_path / "old" / "checkpoints" / "final"
+    state = torch.load(ckpt / "state.pt", weights_only=True)
+    state["trainer"]["nstep"] = [[(torch.zeros(4), torch.tensor(0), 1.0)]]  # the old accumulator's state
+    torch.save(state, ckpt / "state.pt")
+    size = len(np.load(ckpt / "replay_rewards.npy"))
+    np.save(ckpt / "replay_horizon.npy", np.ones(size, dtype=np.float32))
+    (ckpt / "replay_env.npy").unlink()  # older replays did not record envs
+    for run in ("new", "old"):
+        rlstudy.load(tmp_path / run).train(until=600).close()
+    a, b = final_params(tmp_path / "new"), final_params(tmp_path / "old")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    shutil.copytree(tmp_path / "new", tmp_path / "sums")
+    ckpt = tmp_path / "sums" / "checkpoints" / "final"
+    np.save(ckpt / "replay_horizon.npy", np.full(len(np.load(ckpt / "replay_rewards.npy")), 3.0, np.float32))
+    with pytest.raises(RLStudyError, match="n-step sums made when transitions were stored"):
+        rlstudy.load(tmp_path / "sums").train(until=900)

@@ -1,4 +1,5 @@
-"""Prioritised replay, n-step transitions and noisy layers against hand-computed values."""
+"""Prioritised replay, n-step returns and noisy layers against hand-computed values (the n-step targets
+of each replay kind: ``test_nstep_replay.py``)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,7 @@ import pytest
 import torch
 
 from rlstudy.algos.dqn import NoisyLinear
-from rlstudy.data.nstep import NStepAccumulator
-from rlstudy.data.replay import PrioritizedReplay, SumTree
-from rlstudy.returns import nstep
+from rlstudy.data.replay import PrioritizedReplayBuffer, SumTree
 
 
 def test_sum_tree_prefix_search() -> None:
@@ -23,8 +22,8 @@ def test_sum_tree_prefix_search() -> None:
     assert t.total == 15.0 and t.find(np.array([7.9]))[0] == 1
 
 
-def make_per(alpha: float = 1.0, beta: float = 1.0) -> PrioritizedReplay:
-    rb = PrioritizedReplay(
+def make_per(alpha: float = 1.0, beta: float = 1.0) -> PrioritizedReplayBuffer:
+    rb = PrioritizedReplayBuffer(
         8, (1,), torch.float32, (), torch.long, torch.device("cpu"), alpha=alpha, beta=beta, eps=0.0
     )
     z = torch.zeros(4)
@@ -57,44 +56,6 @@ def test_prioritized_alpha_and_new_transitions_get_max_priority() -> None:
     assert rb.tree.get(np.array([4]))[0] == pytest.approx(np.sqrt(4.0))
 
 
-def test_nstep_accumulator_matches_nstep_returns() -> None:
-    gamma, n = 0.9, 3
-    T = 9
-    rewards = torch.tensor([[1.0], [2.0], [3.0], [4.0], [5.0], [6.0], [7.0], [8.0], [9.0]])
-    term = torch.zeros(T, 1, dtype=torch.bool)
-    trunc = torch.zeros(T, 1, dtype=torch.bool)
-    term[3, 0] = True  # episode 1: steps 0..3 end by termination
-    trunc[6, 0] = True  # episode 2: steps 4..6 end by truncation; steps 7, 8 continue
-    acc = NStepAccumulator(n, gamma, 1)
-    got = []
-    obs = torch.arange(T + 1, dtype=torch.float32).view(-1, 1, 1)
-    for t in range(T):
-        out = acc.add(
-            obs[t], torch.zeros(1), rewards[t], obs[t + 1], term[t], trunc[t], torch.ones(1, dtype=torch.bool)
-        )
-        if out is not None:
-            for i in range(out["obs"].shape[0]):
-                got.append(
-                    (
-                        int(out["obs"][i, 0]),
-                        float(out["rewards"][i]),
-                        int(out["next_obs"][i, 0]),
-                        bool(out["terminated"][i]),
-                        int(out["horizon"][i]),
-                    )
-                )
-    got.sort()
-    # with V = 0 the n-step return is the discounted reward sum up to the horizon
-    expect_r = nstep(rewards, torch.zeros(T, 1), term, trunc, gamma, n)[:, 0]
-    horizons = {0: 3, 1: 3, 2: 2, 3: 1, 4: 3, 5: 2, 6: 1}
-    assert [g[0] for g in got] == list(range(7))  # steps 7 and 8 are still in flight
-    for s, r, nxt, te, h in got:
-        assert h == horizons[s] and nxt == s + h
-        assert r == pytest.approx(float(expect_r[s]))
-        # the bootstrap state s+h is terminal only for the steps whose horizon reaches the termination
-        assert te == (1 <= s <= 3)
-
-
 def test_noisy_linear_formula_and_resampling() -> None:
     torch.manual_seed(0)
     layer = NoisyLinear(3, 2, 0.5)
@@ -110,7 +71,7 @@ def test_noisy_linear_formula_and_resampling() -> None:
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "ddpg"])
 def test_nstep_returns_reach_the_continuous_learners(algo: str, tmp_path) -> None:
-    """n_step is an option of every off-policy learner: the replay stores 3-step targets."""
+    """n_step is an option of every off-policy learner: the replay builds 3-step targets when sampled."""
     import rlstudy
 
     agent = rlstudy.create(
@@ -125,13 +86,66 @@ def test_nstep_returns_reach_the_continuous_learners(algo: str, tmp_path) -> Non
     agent.train()
     rb = agent._trainer.replay
     k = rb.size
-    assert k > 0 and torch.all(rb.horizon[:k] == 3)  # Pendulum never terminates inside 50 steps
-    # the next obs of stored transition i is the obs of stored transition i + 3 (one env, in order)
-    torch.testing.assert_close(rb.next_obs[: k - 3], rb.obs[3:k])
+    assert k > 0
+    b = rb.gather(torch.arange(k))
+    # Pendulum never terminates inside 50 steps: 3 steps each, but the newest two stop at the newest
+    assert b.horizon is not None and b.horizon.tolist() == [3.0] * (k - 2) + [2.0, 1.0]
+    # the next obs of sampled transition i is the obs of stored transition i + 3 (one env, in order)
+    torch.testing.assert_close(b.next_obs[: k - 3], rb.obs[3:k])
     # Pendulum's reward from the obs acted on and the torque: -(theta^2 + 0.1 thetadot^2 + 0.001 u^2)
     cos, sin, thdot = rb.obs[:k].double().unbind(-1)
     u = torch.as_tensor(agent.algo.env_actions(rb.actions[:k]), dtype=torch.float64).reshape(-1).clamp(-2, 2)
     r = -(torch.atan2(sin, cos) ** 2 + 0.1 * thdot**2 + 0.001 * u**2)
+    torch.testing.assert_close(rb.rewards[:k].double(), r, rtol=1e-4, atol=1e-4)  # stored: 1-step
     expected = r[: k - 2] + 0.5 * r[1 : k - 1] + 0.25 * r[2:k]
-    torch.testing.assert_close(rb.rewards[: k - 2].double(), expected, rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(b.rewards[: k - 2].double(), expected, rtol=1e-4, atol=1e-4)
+    agent.close()
+
+
+def test_dqn_trains_with_nstep_and_prioritized_replay_on_the_frame_replay(tmp_path) -> None:
+    """Pixels keep their frames-once replay with Rainbow's n-step returns and prioritised replay:
+    priorities per stored slot, 3-step targets built when sampled."""
+    import rlstudy
+    from rlstudy.data.frames import PrioritizedFrameReplay
+
+    agent = rlstudy.create(
+        "dqn",
+        "ALE/Pong-v5",
+        seed=0,
+        run_dir=tmp_path / "run",
+        quiet=True,
+        total_steps=96,
+        overrides=[
+            "log.tensorboard=false",
+            "train.eval_every=null",
+            "env.vectorization=sync",
+            "env.num_envs=2",
+            "train.torch_threads=2",
+            "algo.learning_starts=32",
+            "algo.batch_size=8",
+            "algo.buffer_size=500",
+            "algo.train_freq=8",
+            "algo.n_step=3",
+            "algo.prioritized=true",
+        ],
+    )
+    horizons: list[torch.Tensor] = []
+    update = agent.algo.update
+
+    def spy(batch):  # type: ignore[no-untyped-def]
+        assert batch.weights is not None and batch.indices is not None and batch.obs.dtype == torch.uint8
+        horizons.append(batch.horizon.clone())
+        return update(batch)
+
+    agent.algo.update = spy  # type: ignore[method-assign]
+    before = [p.detach().clone() for p in agent.algo.modules()["q"].parameters()]
+    agent.train()
+    rb = agent._trainer.replay
+    assert isinstance(rb, PrioritizedFrameReplay) and rb.size == 96
+    priorities = rb.tree.get(np.arange(rb.size))
+    assert len(np.unique(priorities)) > 8  # TD errors replaced the initial (largest) priority
+    h = torch.cat(horizons)
+    assert len(horizons) == 8 and set(h.tolist()) <= {1.0, 2.0, 3.0} and bool((h == 3).any())
+    after = list(agent.algo.modules()["q"].parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
     agent.close()

@@ -74,32 +74,43 @@ def test_gae_rank_check() -> None:
 
 
 def test_nstep_hand_computed() -> None:
-    r = col(1, 2, 3, 4)
-    nv = col(10, 20, 30, 40)
-    none = flags(0, 0, 0, 0)
-    out = nstep(r, nv, none, none, G, 2)
-    expect = col(1 + 0.9 * 2 + 0.81 * 20, 2 + 0.9 * 3 + 0.81 * 30, 3 + 0.9 * 4 + 0.81 * 40, 4 + 0.9 * 40)
-    torch.testing.assert_close(out, expect)
+    # one window of 3 steps per column; nothing ends: G = r0 + g r1 + g^2 r2 over all 3 steps
+    ret, m = nstep(col(1, 2, 3), flags(0, 0, 0), flags(0, 0, 0), G)
+    torch.testing.assert_close(ret, torch.tensor([1 + 0.9 * 2 + 0.81 * 3]))
+    assert m.tolist() == [3]
+    # columns are independent windows
+    r = torch.tensor([[1.0, 10.0], [2.0, 20.0]])
+    ret, m = nstep(r, torch.tensor([[False, True], [False, False]]), torch.zeros(2, 2, dtype=torch.bool), G)
+    torch.testing.assert_close(ret, torch.tensor([1 + 0.9 * 2, 10.0]))
+    assert m.tolist() == [2, 1]
 
 
 def test_nstep_terminated_truncated_and_both() -> None:
     r = col(1, 2, 3, 4)
-    nv = col(10, 20, 30, 40)
-    # terminated at t=1: nothing after s_2 counts
-    out = nstep(r, nv, flags(0, 1, 0, 0), flags(0, 0, 0, 0), G, 3)
-    torch.testing.assert_close(out[0], torch.tensor([1 + 0.9 * 2]))
-    torch.testing.assert_close(out[1], torch.tensor([2.0]))
-    torch.testing.assert_close(out[2], torch.tensor([3 + 0.9 * 4 + 0.81 * 40]))
-    # truncated at t=1: bootstrap from V(s_2) = nv[1], stop there
-    out = nstep(r, nv, flags(0, 0, 0, 0), flags(0, 1, 0, 0), G, 3)
-    torch.testing.assert_close(out[0], torch.tensor([1 + 0.9 * 2 + 0.81 * 20]))
-    torch.testing.assert_close(out[1], torch.tensor([2 + 0.9 * 20]))
-    # both at t=1: terminal wins
-    out = nstep(r, nv, flags(0, 1, 0, 0), flags(0, 1, 0, 0), G, 3)
-    torch.testing.assert_close(out[0], torch.tensor([1 + 0.9 * 2]))
-    # n = 1 is the one-step TD target
-    out = nstep(r, nv, flags(0, 1, 0, 0), flags(0, 0, 0, 0), G, 1)
-    torch.testing.assert_close(out, col(1 + 0.9 * 10, 2, 3 + 0.9 * 30, 4 + 0.9 * 40))
+    # an end at step 1 (terminated, truncated or both) is the window's last step: m = 2; whether the
+    # bootstrap gamma^m V(s_{t+m}) is kept is the caller's, from the last step's terminated flag
+    for term, trunc in ((1, 0), (0, 1), (1, 1)):
+        ret, m = nstep(r, flags(0, term, 0, 0), flags(0, trunc, 0, 0), G)
+        torch.testing.assert_close(ret, torch.tensor([1 + 0.9 * 2]))
+        assert m.tolist() == [2]
+    # an end at step 0: one step, nothing after it counts
+    ret, m = nstep(r, flags(1, 0, 0, 0), flags(0, 0, 0, 0), G)
+    assert ret.tolist() == [1.0] and m.tolist() == [1]
+    # n = 1 is the one-step reward
+    ret, m = nstep(col(5), flags(0), flags(0), G)
+    assert ret.tolist() == [5.0] and m.tolist() == [1]
+
+
+def test_nstep_stops_at_the_first_missing_step() -> None:
+    """Steps a replay does not hold (past its newest step, or not continuing the one before) end the
+    window, even if a later step is there again."""
+    r = col(1, 2, 3, 4)
+    none = flags(0, 0, 0, 0)
+    ret, m = nstep(r, none, none, G, available=flags(1, 1, 0, 1))
+    torch.testing.assert_close(ret, torch.tensor([1 + 0.9 * 2]))
+    assert m.tolist() == [2]
+    ret, m = nstep(r, none, none, G, available=flags(1, 0, 1, 1))
+    assert ret.tolist() == [1.0] and m.tolist() == [1]
 
 
 def test_discounted_reward_to_go() -> None:

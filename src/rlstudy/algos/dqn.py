@@ -5,7 +5,7 @@ Options: Double DQN targets (van Hasselt et al. 2016, https://arxiv.org/abs/1509
 every ``target_update_interval`` environment steps, and an epsilon schedule per step (linear) or per
 episode (exponential, as in the thesis). Rainbow's other parts (Hessel et al. 2018,
 https://arxiv.org/abs/1710.02298): prioritised replay (``prioritized``, data/replay.py), n-step returns
-(``n_step``, data/nstep.py) and noisy nets (``noisy``, Fortunato et al. 2018,
+(``n_step``, built when a batch is sampled) and noisy nets (``noisy``, Fortunato et al. 2018,
 https://arxiv.org/abs/1706.10295), which replace epsilon-greedy exploration.
 
     target = r^(m) + gamma^m (1 - terminated) Q_target(s', argmax_a Q_online(s', a) if double else max)
@@ -22,7 +22,7 @@ from pydantic import Field
 from torch import nn
 
 from rlstudy.algos.base import Algorithm
-from rlstudy.config.schema import NetConfig, OffPolicyConfig, Strict
+from rlstudy.config.schema import NetConfig, PrioritizedReplayConfig, Strict
 from rlstudy.data.replay import Transitions
 from rlstudy.nets.cnn import ImageEncoder
 from rlstudy.nets.heads import make_encoder
@@ -43,7 +43,7 @@ class EpsilonConfig(Strict):
     """exponential: factor applied per finished episode."""
 
 
-class DQNConfig(OffPolicyConfig):
+class DQNConfig(PrioritizedReplayConfig):
     name: Literal["dqn"] = "dqn"
     lr: float | str = 1e-4
     """Adam learning rate (constant or lin_X)."""
@@ -67,14 +67,6 @@ class DQNConfig(OffPolicyConfig):
     """Dueling head: Q = V + A - mean(A)."""
     loss: Literal["huber", "mse"] = "huber"
     """TD loss."""
-    prioritized: bool = False
-    """Proportional prioritised replay."""
-    priority_alpha: float = Field(0.6, ge=0.0)
-    """How much prioritisation is used (0 = uniform)."""
-    priority_beta: float = Field(0.4, ge=0.0, le=1.0)
-    """Initial importance-sampling exponent, annealed linearly to 1 over the run."""
-    priority_eps: float = Field(1e-6, gt=0.0)
-    """Added to |TD error| so no transition gets zero priority."""
     noisy: bool = False
     """Noisy linear layers (factorised Gaussian) in the Q-head; epsilon-greedy is then turned off."""
     noisy_sigma: float = Field(0.5, gt=0.0)

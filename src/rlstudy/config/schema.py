@@ -110,11 +110,25 @@ class OffPolicyConfig(AlgoConfig):
     gradient_steps: int = Field(1, ge=1)
     """Gradient steps per update round."""
     n_step: int = Field(1, ge=1)
-    """Multi-step returns: the stored target sums n discounted rewards before bootstrapping (fewer at
-    an episode's end; a truncation still bootstraps). For SAC the entropy bonus enters at the bootstrap
+    """Multi-step returns: the target sums n discounted rewards before bootstrapping, built from the
+    stored 1-step transitions when a batch is sampled (fewer at an episode's end or at the newest
+    stored step; a truncation still bootstraps). For SAC the entropy bonus enters at the bootstrap
     only, as in Tianshou's n-step SAC."""
     replay: Literal["auto", "frames", "plain"] = "auto"
     """auto: pixel observations use the frame replay (each frame stored once), others the plain one."""
+
+
+class PrioritizedReplayConfig(OffPolicyConfig):
+    """Off-policy learners that can learn from prioritised replay (they set ``new_priorities``): DQN."""
+
+    prioritized: bool = False
+    """Proportional prioritised replay."""
+    priority_alpha: float = Field(0.6, ge=0.0)
+    """How much prioritisation is used (0 = uniform)."""
+    priority_beta: float = Field(0.4, ge=0.0, le=1.0)
+    """Initial importance-sampling exponent, annealed linearly to 1 over the run."""
+    priority_eps: float = Field(1e-6, gt=0.0)
+    """Added to |TD error| so no transition gets zero priority."""
 
 
 class ContinuousOffPolicyConfig(OffPolicyConfig):

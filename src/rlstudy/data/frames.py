@@ -6,10 +6,15 @@ Each env gets its own ring of frames (frames of different envs never mix), and e
 the position of its newest observation frame and of its episode's first frame. Stacks are rebuilt at
 sample time: slots before the episode's first frame repeat that frame (ARCHITECTURE.md rule 5), so no
 sampled stack ever mixes two episodes. The next observation's newest frame follows the observation's.
+Transitions are stored 1-step; n-step windows are built when sampled (``data/replay.py``, ``follow``):
+step k + 1 of a window is the env's next transition when its newest observation frame is step k's
+next frame within the same episode, so no per-slot field is stored for them. ``PrioritizedFrameReplay``
+adds proportional prioritised sampling over the slots.
 
 Memory: frames take ``1.01 x H x W`` bytes per transition (1% slack for the first frame of each
 episode), metadata 21 bytes, so 84x84 frames cost about 7,148 bytes per transition (the limit asked of
-this buffer is 1.02 x 84 x 84 = 7,197).
+this buffer is 1.02 x 84 x 84 = 7,197). Prioritised replay adds its sum tree, 16 bytes per leaf (leaves:
+the capacity rounded up to a power of two), so 16 to 32 bytes per transition.
 """
 
 from __future__ import annotations
@@ -19,8 +24,9 @@ import math
 import numpy as np
 import torch
 
-from rlstudy.data.replay import Transitions, available_memory_bytes
+from rlstudy.data.replay import PrioritizedReplay, Transitions, available_memory_bytes, follow, window_mask
 from rlstudy.errors import RLStudyError
+from rlstudy.returns import nstep
 
 FRAME_SLACK = 1.01
 META_BYTES = 2 + 8 + 8 + 1 + 1 + 1  # action (int16), frame position, episode start, flags, env, pad
@@ -38,11 +44,20 @@ class FrameReplay:
     bookkeeping follows the env's own episode ends (``env_done``), not the learner's ``terminated``:
     with a lost life reported as terminated the acting stack goes on across it, and so must the
     rebuilt one. A step that is not a transition (``valid`` False) mid-episode, such as the FIRE a
-    lost life needs, still moves the env's frames on.
+    lost life needs, still moves the env's frames on. ``n_step``, ``gamma`` and ``windows`` as for
+    ``ReplayBuffer``.
     """
 
     def __init__(
-        self, capacity: int, obs_shape: tuple[int, ...], num_envs: int, device: torch.device, n_actions: int
+        self,
+        capacity: int,
+        obs_shape: tuple[int, ...],
+        num_envs: int,
+        device: torch.device,
+        n_actions: int,
+        n_step: int = 1,
+        gamma: float = 0.99,
+        windows: bool = False,
     ) -> None:
         self.k = obs_shape[0]
         self.frame_shape = tuple(obs_shape[1:])
@@ -56,6 +71,7 @@ class FrameReplay:
         if n_actions > 32767:
             raise RLStudyError("frame replay stores actions as int16; this env has too many actions")
         self.capacity, self.num_envs, self.device = capacity, num_envs, device
+        self.n_step, self.gamma, self.windows = n_step, gamma, windows
         self.env_capacity = math.ceil(capacity / num_envs * FRAME_SLACK) + 8
         self.frames = np.zeros((num_envs, self.env_capacity, *self.frame_shape), dtype=np.uint8)
         self.written = np.zeros(num_envs, dtype=np.int64)  # frames ever written per env
@@ -92,23 +108,32 @@ class FrameReplay:
         next_obs: torch.Tensor,
         terminated: torch.Tensor,
         truncated: torch.Tensor,
-        valid: torch.Tensor,
-        env_done: torch.Tensor,
-    ) -> None:
+        valid: torch.Tensor | None = None,
+        env_done: torch.Tensor | None = None,
+    ) -> np.ndarray:
+        """Add one vector step, row i from env i (``valid`` / ``env_done`` None: every row a transition,
+        no episode ends); returns the slots written."""
         o = obs.cpu().numpy()
         nxt = next_obs[:, -1].cpu().numpy()
         a = actions.cpu().numpy()
         r = rewards.cpu().numpy()
         te = terminated.cpu().numpy().astype(bool)
         tr = truncated.cpu().numpy().astype(bool)
-        ok = valid.cpu().numpy().astype(bool)
-        done = env_done.cpu().numpy().astype(bool)
-        for e in range(o.shape[0]):
+        n = o.shape[0]
+        ok = np.ones(n, dtype=bool) if valid is None else valid.cpu().numpy().astype(bool)
+        done = np.zeros(n, dtype=bool) if env_done is None else env_done.cpu().numpy().astype(bool)
+        written = []
+        for e in range(n):
             j = e
             if not ok[j]:
-                if self.open[e] and not done[j]:
+                if self.open[e] and done[j]:
+                    self.open[e] = False  # the episode ended on a step that is no transition
+                elif self.open[e]:
                     self._push(e, nxt[j])  # the game moved on without a transition (FIRE)
                 continue
+            last = self.frames[e, (self.written[e] - 1) % self.env_capacity]
+            if self.open[e] and not np.array_equal(last, o[j, -1]):
+                self.open[e] = False  # the env's stream was cut (envs restarted on a resume)
             if not self.open[e]:
                 # first transition of an episode: store its first frame (the newest of the reset stack)
                 self.start[e] = self._push(e, o[j, -1])
@@ -119,10 +144,12 @@ class FrameReplay:
             self.actions[i], self.rewards[i] = a[j], r[j]
             self.terminated[i], self.truncated[i] = te[j], tr[j]
             self.env[i], self.frame[i], self.ep_start[i] = e, f, self.start[e]
+            written.append(i)
             self.pos = (self.pos + 1) % self.capacity
             self.size = min(self.size + 1, self.capacity)
             if done[j]:
                 self.open[e] = False
+        return np.asarray(written, dtype=np.int64)
 
     def _valid(self, idx: np.ndarray) -> np.ndarray:
         """Transitions whose oldest needed frame is still in their env's ring."""
@@ -144,18 +171,69 @@ class FrameReplay:
             bad = ~self._valid(idx)
         return self.gather(idx)
 
+    def _index(self, slots: np.ndarray) -> np.ndarray:
+        return slots
+
+    def _usable(self, slots: np.ndarray) -> np.ndarray:
+        return self._valid(slots)
+
+    def windows_of(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """n-step windows from slots ``idx`` (``follow``): a step follows the one before when its
+        newest observation frame is that one's next frame, in the same episode."""
+        frame, ep_start = torch.from_numpy(self.frame), torch.from_numpy(self.ep_start)
+
+        def follows(prev: torch.Tensor, nxt: torch.Tensor) -> torch.Tensor:
+            return (frame[nxt] == frame[prev] + 1) & (ep_start[nxt] == ep_start[prev])
+
+        first = torch.from_numpy(np.asarray(idx, dtype=np.int64))
+        ahead = (self.pos - 1 - first) % self.capacity
+        slots, available = follow(
+            first, self.n_step, torch.from_numpy(self.env), ahead, self.num_envs, follows
+        )
+        return slots.numpy(), available.numpy()
+
     def gather(self, idx: np.ndarray) -> Transitions:
+        """The transitions at slots ``idx``: 1-step, n-step (built here) or n-step windows."""
         dev = self.device
-        obs = self._stacks(idx, self.frame[idx])
-        nxt = self._stacks(idx, self.frame[idx] + 1)
+        if self.n_step == 1:
+            return self._batch(idx, idx, self.rewards[idx], None)
+        slots, available = self.windows_of(idx)
+        rewards = torch.from_numpy(self.rewards[slots])
+        term, trunc = torch.from_numpy(self.terminated[slots]), torch.from_numpy(self.truncated[slots])
+        ret, m = nstep(rewards.T, term.T, trunc.T, self.gamma, torch.from_numpy(available).T)
+        if not self.windows:
+            last = slots[np.arange(len(idx)), m.numpy() - 1]
+            return self._batch(idx, last, ret.numpy(), m.float())
+        b, n = slots.shape
+        batch = self._batch(slots.reshape(-1), slots.reshape(-1), self.rewards[slots.reshape(-1)], None)
+        return Transitions(
+            obs=batch.obs.reshape(b, n, *batch.obs.shape[1:]),
+            actions=batch.actions.reshape(b, n),
+            rewards=batch.rewards.reshape(b, n),
+            next_obs=batch.next_obs.reshape(b, n, *batch.next_obs.shape[1:]),
+            terminated=batch.terminated.reshape(b, n),
+            truncated=batch.truncated.reshape(b, n),
+            indices=torch.from_numpy(np.asarray(idx)),
+            mask=window_mask(m, n).to(dev),
+            gamma=self.gamma,
+        )
+
+    def _batch(
+        self, first: np.ndarray, last: np.ndarray, rewards: np.ndarray, horizon: torch.Tensor | None
+    ) -> Transitions:
+        """obs and action of slots ``first``, next obs and flags of slots ``last`` (the same for 1-step)."""
+        dev = self.device
+        obs = self._stacks(first, self.frame[first])
+        nxt = self._stacks(last, self.frame[last] + 1)
         return Transitions(
             obs=torch.from_numpy(obs).to(dev),
-            actions=torch.from_numpy(self.actions[idx].astype(np.int64)).to(dev),
-            rewards=torch.from_numpy(self.rewards[idx]).to(dev),
+            actions=torch.from_numpy(self.actions[first].astype(np.int64)).to(dev),
+            rewards=torch.from_numpy(rewards).to(dev),
             next_obs=torch.from_numpy(nxt).to(dev),
-            terminated=torch.from_numpy(self.terminated[idx].astype(np.float32)).to(dev),
-            truncated=torch.from_numpy(self.truncated[idx].astype(np.float32)).to(dev),
-            indices=torch.from_numpy(idx),
+            terminated=torch.from_numpy(self.terminated[last].astype(np.float32)).to(dev),
+            truncated=torch.from_numpy(self.truncated[last].astype(np.float32)).to(dev),
+            horizon=None if horizon is None else horizon.to(dev),
+            indices=torch.from_numpy(np.asarray(first)),
         )
 
     # --- checkpoint state ---------------------------------------------------------------------
@@ -181,3 +259,13 @@ class FrameReplay:
         self.open[...] = arrays["frames_open"]
         self.start[...] = arrays["frames_start"]
         self.pos, self.size = int(position["pos"]), n
+
+
+class PrioritizedFrameReplay(PrioritizedReplay, FrameReplay):
+    """The frame replay with proportional prioritised sampling over its slots (DQN's
+    ``prioritized``); its sum tree is counted in ``bytes_per_transition``."""
+
+    PREFIX = "frames_"
+
+    def bytes_per_transition(self) -> float:
+        return super().bytes_per_transition() + self.tree.tree.nbytes / self.capacity

@@ -1,17 +1,30 @@
-"""Off-policy storage: a ring buffer of transitions on the learner's device.
+"""Off-policy storage: ring buffers of 1-step transitions; n-step targets are built when sampled.
 
-Only real transitions are stored: the collector drops the step a vector env spends resetting, so
+``add`` takes one vector step, a row per env in env order, and stores only the rows that are
+transitions (``valid``; the collector marks the step a vector env spends resetting invalid), so
 ``next_obs`` is always the observation the action led to (the final one at an episode's end).
+
+n-step returns (``n_step > 1``) are built from the stored 1-step transitions when a batch is sampled,
+as SB3's ``NStepReplayBuffer`` does: from each sampled transition a window follows its env's next
+stored transitions (``follow``), each starting at the observation where the one before it ended, up
+to the first terminated or truncated one and never past the newest transition stored; its reward
+sum is ``returns.nstep``. Nothing is summed when stored, so a reward known only at sampling can enter
+every step of the sum: with ``windows`` a sample is the (B, n) window of 1-step transitions itself,
+which the trainer's intrinsic stage folds into the n-step batch once each step's reward is combined
+(``Transitions.fold``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from rlstudy.errors import RLStudyError
+from rlstudy.returns import nstep
 
 
 @dataclass
@@ -27,6 +40,11 @@ class Transitions:
     ``rewards`` is then the discounted sum of m rewards); the bootstrap is gamma**horizon * V(next_obs).
     ``weights`` (B,): importance-sampling weights (prioritised replay), else None; ``indices``: the
     buffer slots sampled; an update may set ``new_priorities`` (B,) for the replay to store.
+
+    A window batch (``mask`` set; a replay with ``windows`` and ``n_step > 1``) holds every field per
+    step instead, (B, n, ...): step k of window b is the k-th transition after the sampled one in its
+    env, ``mask`` (B, n) marks the steps that enter the n-step sum, and ``gamma`` is its discount.
+    ``fold`` makes it the n-step batch above; learners only ever see folded batches.
     """
 
     obs: torch.Tensor
@@ -40,12 +58,76 @@ class Transitions:
     weights: torch.Tensor | None = None
     indices: torch.Tensor | None = None
     new_priorities: torch.Tensor | None = None
+    mask: torch.Tensor | None = None
+    gamma: float | None = None
 
     def discount(self, gamma: float) -> torch.Tensor:
         """gamma ** horizon per transition, (B,)."""
         if self.horizon is None:
             return torch.full_like(self.rewards, gamma)
         return torch.pow(gamma, self.horizon)
+
+    def fold(self, rewards: torch.Tensor, intrinsic: torch.Tensor | None = None) -> None:
+        """Make a window batch the n-step batch a learner takes, in place: obs and actions of each
+        window's first step; ``rewards`` the n-step sum (``returns.nstep``) of the per-step rewards
+        given (B, n); next_obs, terminated and truncated of its last step; ``horizon`` the steps
+        summed. ``intrinsic`` (B, n), when given, is summed the same way."""
+        if self.mask is None or self.gamma is None:
+            raise ValueError("fold takes a window batch (mask and gamma set)")
+        flags = (self.terminated.T, self.truncated.T, self.gamma, self.mask.T)
+        ret, m = nstep(rewards.T, *flags)
+        if intrinsic is not None:
+            self.intrinsic = nstep(intrinsic.T, *flags)[0]
+        rows, last = torch.arange(m.shape[0], device=m.device), m - 1
+        self.obs, self.actions = self.obs[:, 0], self.actions[:, 0]
+        self.next_obs = self.next_obs[rows, last]
+        self.terminated, self.truncated = self.terminated[rows, last], self.truncated[rows, last]
+        self.rewards, self.horizon = ret, m.float()
+        self.mask = self.gamma = None
+
+
+def follow(
+    first: torch.Tensor,
+    n: int,
+    env: torch.Tensor,
+    ahead: torch.Tensor,
+    num_envs: int,
+    follows: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The slots of n-step windows in a ring written one vector step at a time: (slots, available),
+    each (B, n).
+
+    Window b starts at slot ``first[b]``; its step k is the k-th slot after it holding the same env
+    (``env`` per slot) among the ``ahead[b]`` slots written after it, and is available when step
+    k - 1 is and step k ``follows`` it (starts where it ended). Within an episode an env's next
+    transition lies at most ``num_envs`` slots on (each vector step writes one row per valid env, in
+    env order, and mid-episode steps are valid), so step k lies within k * num_envs slots. The slot
+    of a step that is not available is some stored slot (to be masked).
+    """
+    cap, b = env.shape[0], first.shape[0]
+    k = torch.arange(1, n, device=first.device)
+    if num_envs == 1:  # one env: its next transitions are the next slots
+        found = k <= ahead[:, None]
+        nxt = (first[:, None] + k) % cap
+    else:
+        span = max(min((n - 1) * num_envs, cap - 1), 1)
+        d = torch.arange(1, span + 1, device=first.device)
+        cand = (first[:, None] + d) % cap  # (B, span): the slots written after each first slot
+        same = (env[cand] == env[first][:, None]) & (d <= ahead[:, None])
+        rank = same.cumsum(1)  # same-env slots up to each candidate
+        found = rank[:, -1:] >= k  # (B, n - 1)
+        # the k-th same-env slot is the candidate after all those with fewer than k before them
+        at = (rank[:, :, None] < k).sum(1).clamp(max=span - 1)
+        nxt = cand.gather(1, at)
+    slots = torch.cat([first[:, None], nxt], 1)
+    ok = found & follows(slots[:, :-1].reshape(-1), nxt.reshape(-1)).reshape(b, n - 1)
+    available = torch.cat([torch.ones_like(ok[:, :1]), ok], 1).cummin(1).values
+    return slots, available
+
+
+def window_mask(m: torch.Tensor, n: int) -> torch.Tensor:
+    """(B, n): the first m[b] steps of each window, those that enter its n-step sum."""
+    return torch.arange(n, device=m.device)[None] < m[:, None]
 
 
 def available_memory_bytes() -> int | None:
@@ -60,7 +142,8 @@ def available_memory_bytes() -> int | None:
 
 
 class ReplayBuffer:
-    """Uniform replay. obs and next_obs are stored separately (frames-once storage for Atari is its own class)."""
+    """Uniform replay of 1-step transitions; obs and next_obs stored apart (frames-once storage for
+    Atari is its own class). Each slot also records its env, so n-step windows can follow it."""
 
     def __init__(
         self,
@@ -70,6 +153,10 @@ class ReplayBuffer:
         act_shape: tuple[int, ...],
         act_dtype: torch.dtype,
         device: torch.device,
+        num_envs: int = 1,
+        n_step: int = 1,
+        gamma: float = 0.99,
+        windows: bool = False,
     ) -> None:
         obs_bytes = int(np.prod(obs_shape)) * torch.empty((), dtype=obs_dtype).element_size()
         need = capacity * (2 * obs_bytes + 64)
@@ -81,13 +168,14 @@ class ReplayBuffer:
             )
         self.capacity = capacity
         self.device = device
+        self.num_envs, self.n_step, self.gamma, self.windows = num_envs, n_step, gamma, windows
         self.obs = torch.zeros((capacity, *obs_shape), dtype=obs_dtype, device=device)
         self.next_obs = torch.zeros((capacity, *obs_shape), dtype=obs_dtype, device=device)
         self.actions = torch.zeros((capacity, *act_shape), dtype=act_dtype, device=device)
         self.rewards = torch.zeros(capacity, device=device)
         self.terminated = torch.zeros(capacity, device=device)
         self.truncated = torch.zeros(capacity, device=device)
-        self.horizon = torch.ones(capacity, device=device)
+        self.env = torch.zeros(capacity, dtype=torch.int32, device=device)
         self.pos = 0
         self.size = 0
 
@@ -99,9 +187,16 @@ class ReplayBuffer:
         next_obs: torch.Tensor,
         terminated: torch.Tensor,
         truncated: torch.Tensor,
-        horizon: torch.Tensor | None = None,
+        valid: torch.Tensor | None = None,
+        env_done: torch.Tensor | None = None,
     ) -> torch.Tensor | slice | None:
-        """Add a batch of k transitions (k may be 0); returns the slots written."""
+        """Add one vector step, row i from env i; ``valid`` (N,) False drops a row (None: every row is
+        a transition). ``env_done`` is unused here (the frame replay's episode bookkeeping needs it).
+        Returns the slots written."""
+        envs = torch.arange(obs.shape[0], dtype=torch.int32, device=self.device)
+        if valid is not None:
+            obs, actions, rewards, next_obs = obs[valid], actions[valid], rewards[valid], next_obs[valid]
+            terminated, truncated, envs = terminated[valid], truncated[valid], envs[valid]
         k = obs.shape[0]
         if k == 0:
             return None
@@ -115,7 +210,7 @@ class ReplayBuffer:
         self.rewards[idx] = rewards.float()
         self.terminated[idx] = terminated.float()
         self.truncated[idx] = truncated.float()
-        self.horizon[idx] = 1.0 if horizon is None else horizon.float()
+        self.env[idx] = envs
         self.pos = (self.pos + k) % self.capacity
         self.size = min(self.size + k, self.capacity)
         return idx
@@ -124,19 +219,63 @@ class ReplayBuffer:
         idx = torch.randint(0, self.size, (batch_size,), device=self.device)
         return self.gather(idx)
 
+    def _index(self, slots: np.ndarray) -> torch.Tensor:
+        return torch.as_tensor(slots, device=self.device)
+
+    def _usable(self, slots: np.ndarray) -> np.ndarray:
+        return np.ones(len(slots), dtype=bool)
+
+    def windows_of(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """n-step windows from slots ``idx`` (``follow``): a step follows the one before when its
+        observation is that one's next observation, bit for bit (both are the same collected tensor)."""
+
+        def follows(prev: torch.Tensor, nxt: torch.Tensor) -> torch.Tensor:
+            return (self.obs[nxt] == self.next_obs[prev]).reshape(len(nxt), -1).all(1)
+
+        ahead = (self.pos - 1 - idx) % self.capacity
+        return follow(idx, self.n_step, self.env, ahead, self.num_envs, follows)
+
     def gather(self, idx: torch.Tensor) -> Transitions:
+        """The transitions at slots ``idx``: 1-step, n-step (built here) or n-step windows."""
+        if self.n_step == 1:
+            return Transitions(
+                obs=self.obs[idx],
+                actions=self.actions[idx],
+                rewards=self.rewards[idx],
+                next_obs=self.next_obs[idx],
+                terminated=self.terminated[idx],
+                truncated=self.truncated[idx],
+                horizon=torch.ones(idx.shape[0], device=self.device),
+                indices=idx,
+            )
+        slots, available = self.windows_of(idx)
+        rewards, term, trunc = self.rewards[slots], self.terminated[slots], self.truncated[slots]
+        ret, m = nstep(rewards.T, term.T, trunc.T, self.gamma, available.T)
+        if self.windows:
+            return Transitions(
+                obs=self.obs[slots],
+                actions=self.actions[slots],
+                rewards=rewards,
+                next_obs=self.next_obs[slots],
+                terminated=term,
+                truncated=trunc,
+                indices=idx,
+                mask=window_mask(m, self.n_step),
+                gamma=self.gamma,
+            )
+        last = slots.gather(1, (m - 1)[:, None]).squeeze(1)
         return Transitions(
             obs=self.obs[idx],
             actions=self.actions[idx],
-            rewards=self.rewards[idx],
-            next_obs=self.next_obs[idx],
-            terminated=self.terminated[idx],
-            truncated=self.truncated[idx],
-            horizon=self.horizon[idx],
+            rewards=ret,
+            next_obs=self.next_obs[last],
+            terminated=self.terminated[last],
+            truncated=self.truncated[last],
+            horizon=m.float(),
             indices=idx,
         )
 
-    FIELDS = ("obs", "next_obs", "actions", "rewards", "terminated", "truncated", "horizon")
+    FIELDS = ("obs", "next_obs", "actions", "rewards", "terminated", "truncated", "env")
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The filled part of the buffer as numpy arrays (saved as .npy files in a checkpoint)."""
@@ -147,11 +286,25 @@ class ReplayBuffer:
         return {"pos": self.pos, "size": self.size}
 
     def load(self, arrays: dict[str, np.ndarray], position: dict[str, int]) -> None:
+        """Restore ``arrays()`` and ``position()``. Older checkpoints: without ``replay_env`` every slot
+        reads as env 0 (windows then stop where a step does not follow the one before); with
+        ``replay_horizon`` above 1 the replay held n-step sums made when stored, which cannot be
+        taken apart again, so it is refused."""
         n = int(position["size"])
+        horizon = arrays.get("replay_horizon")
+        if horizon is not None and bool((horizon != 1).any()):
+            raise RLStudyError(
+                "this checkpoint's replay holds n-step sums made when transitions were stored (an older "
+                "rlstudy); this version stores 1-step transitions and cannot resume it: start a new run"
+            )
         for name in self.FIELDS:
-            data = torch.from_numpy(arrays[f"replay_{name}"])
+            key = f"replay_{name}"
+            if name == "env" and key not in arrays:
+                self.env[:n] = 0
+                continue
+            data = torch.from_numpy(arrays[key])
             if data.shape[0] != n:
-                raise RLStudyError(f"replay file replay_{name}.npy holds {data.shape[0]} rows, expected {n}")
+                raise RLStudyError(f"replay file {key}.npy holds {data.shape[0]} rows, expected {n}")
             getattr(self, name)[:n] = data.to(self.device)
         self.pos, self.size = int(position["pos"]), n
 
@@ -170,6 +323,8 @@ class SumTree:
 
     def set(self, idx: np.ndarray, values: np.ndarray) -> None:
         node = np.asarray(idx, dtype=np.int64) + self.leaves
+        if node.size == 0:
+            return
         self.tree[node] = values
         node = np.unique(node // 2)
         while node[0] >= 1:
@@ -193,24 +348,42 @@ class SumTree:
         return node - self.leaves
 
 
-class PrioritizedReplay(ReplayBuffer):
-    """Proportional prioritised replay (Schaul et al. 2016, https://arxiv.org/abs/1511.05952).
+class PrioritizedReplay:
+    """Proportional prioritised replay (Schaul et al. 2016, https://arxiv.org/abs/1511.05952), mixed
+    into a replay class: ``PrioritizedReplayBuffer`` here, ``PrioritizedFrameReplay`` in ``frames.py``.
 
-    P(i) = p_i^alpha / sum_k p_k^alpha, with p_i = |delta_i| + eps (new transitions get the largest
-    priority seen); importance weights w_i = (size * P(i))^-beta, divided by the batch's largest
+    P(i) = p_i^alpha / sum_k p_k^alpha over stored slots, with p_i = |delta_i| + eps (new transitions
+    get the largest priority seen; with n-step returns delta_i is the error of the n-step target
+    built from slot i); importance weights w_i = (size * P(i))^-beta, divided by the batch's largest
     (as Dopamine does). ``beta`` is set by the trainer as it anneals towards 1.
     """
 
-    def __init__(self, *args, alpha: float = 0.6, beta: float = 0.4, eps: float = 1e-6, **kwargs) -> None:
+    PREFIX = "replay_"
+    capacity: int
+    size: int
+    device: torch.device
+
+    if TYPE_CHECKING:
+
+        def gather(self, idx: Any) -> Transitions: ...
+        def _index(self, slots: np.ndarray) -> Any: ...
+        def _usable(self, slots: np.ndarray) -> np.ndarray: ...
+
+    def __init__(
+        self, *args: Any, alpha: float = 0.6, beta: float = 0.4, eps: float = 1e-6, **kwargs: Any
+    ) -> None:
         super().__init__(*args, **kwargs)
         self.alpha, self.beta, self.eps = alpha, beta, eps
         self.tree = SumTree(self.capacity)
         self.max_priority = 1.0
 
-    def add(self, obs, actions, rewards, next_obs, terminated, truncated, horizon=None):  # type: ignore[no-untyped-def]
-        idx = super().add(obs, actions, rewards, next_obs, terminated, truncated, horizon)
+    def add(self, *args: Any, **kwargs: Any) -> Any:
+        idx = super().add(*args, **kwargs)  # type: ignore[misc]
         if idx is not None:
-            slots = np.arange(idx.start, idx.stop) if isinstance(idx, slice) else idx.cpu().numpy()
+            if isinstance(idx, slice):
+                slots = np.arange(idx.start, idx.stop)
+            else:
+                slots = idx.cpu().numpy() if isinstance(idx, torch.Tensor) else np.asarray(idx)
             self.tree.set(slots, np.full(len(slots), self.max_priority**self.alpha))
         return idx
 
@@ -219,9 +392,14 @@ class PrioritizedReplay(ReplayBuffer):
         u = torch.rand(batch_size, dtype=torch.float64).numpy()
         mass = (np.arange(batch_size) + u) * (self.tree.total / batch_size)
         slots = np.minimum(self.tree.find(mass), self.size - 1)
+        bad = ~self._usable(slots)
+        while bad.any():  # frame replay, rare: the frames of the oldest slots were overwritten
+            u = torch.rand(int(bad.sum()), dtype=torch.float64).numpy()
+            slots[bad] = np.minimum(self.tree.find(u * self.tree.total), self.size - 1)
+            bad = ~self._usable(slots)
         probs = self.tree.get(slots) / self.tree.total
         weights = (self.size * probs) ** (-self.beta)
-        batch = self.gather(torch.as_tensor(slots, device=self.device))
+        batch = self.gather(self._index(slots))
         batch.weights = torch.as_tensor(weights / weights.max(), dtype=torch.float32, device=self.device)
         return batch
 
@@ -231,14 +409,18 @@ class PrioritizedReplay(ReplayBuffer):
         self.max_priority = max(self.max_priority, float(p.max()))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        out = super().arrays()
-        out["replay_priorities"] = self.tree.get(np.arange(self.size))
+        out: dict[str, np.ndarray] = super().arrays()  # type: ignore[misc]
+        out[f"{self.PREFIX}priorities"] = self.tree.get(np.arange(self.size))
         return out
 
     def position(self) -> dict[str, int]:
-        return {**super().position(), "max_priority": self.max_priority}  # type: ignore[dict-item]
+        return {**super().position(), "max_priority": self.max_priority}  # type: ignore[misc, dict-item]
 
     def load(self, arrays: dict[str, np.ndarray], position: dict[str, int]) -> None:
-        super().load(arrays, position)
-        self.tree.set(np.arange(self.size), arrays["replay_priorities"])
+        super().load(arrays, position)  # type: ignore[misc]
+        self.tree.set(np.arange(self.size), arrays[f"{self.PREFIX}priorities"])
         self.max_priority = float(position["max_priority"])
+
+
+class PrioritizedReplayBuffer(PrioritizedReplay, ReplayBuffer):
+    """The plain ring buffer with proportional prioritised sampling."""

@@ -23,14 +23,12 @@ import numpy as np
 import torch
 
 from rlstudy.analysis.evaluate import action_names, eval_seed
-from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig
-from rlstudy.data.frames import FrameReplay
-from rlstudy.data.nstep import NStepAccumulator
-from rlstudy.data.replay import PrioritizedReplay, ReplayBuffer, Transitions
+from rlstudy.config.schema import OffPolicyConfig, OnPolicyConfig, PrioritizedReplayConfig
+from rlstudy.data.frames import FrameReplay, PrioritizedFrameReplay
+from rlstudy.data.replay import PrioritizedReplay, PrioritizedReplayBuffer, ReplayBuffer, Transitions
 from rlstudy.data.rollout import Rollout
 from rlstudy.envs.state import capture as capture_envs
 from rlstudy.envs.state import restore as restore_envs
-from rlstudy.errors import RLStudyError
 from rlstudy.io.checkpoint import decode, encode
 from rlstudy.io.logging import RunLogger, truncate_logs
 from rlstudy.nets.heads import is_image_space
@@ -50,30 +48,31 @@ def make_replay(
     num_envs: int,
     obs_dtype: torch.dtype,
     device: torch.device,
-) -> tuple[ReplayBuffer | FrameReplay, NStepAccumulator | None]:
+    windows: bool = False,
+) -> ReplayBuffer | FrameReplay:
     """The off-policy storage the config asks for: frames stored once for pixels (``algo.replay``),
-    else a plain or prioritised ring buffer; plus an n-step accumulator when ``n_step > 1``.
-    Prioritised replay is an option of the algorithms that support it (DQN); n-step returns of all."""
-    opts: Any = algo
-    prioritized, n_step = bool(getattr(opts, "prioritized", False)), algo.n_step
+    else a plain ring buffer; prioritised when the algorithm's config offers it and asks for it
+    (``PrioritizedReplayConfig``: DQN). Every kind stores 1-step transitions and builds ``algo.n_step``
+    targets when sampled; ``windows`` (the intrinsic stage) makes n-step samples per-step windows."""
+    per = algo if isinstance(algo, PrioritizedReplayConfig) and algo.prioritized else None
     obs_shape = tuple(obs_space.shape or ())
     act_shape = tuple(act_space.shape or ())
     act_dtype = torch.long if isinstance(act_space, gym.spaces.Discrete) else torch.float32
-    nstep = NStepAccumulator(n_step, algo.gamma, num_envs) if n_step > 1 else None
+    n, gamma = algo.n_step, algo.gamma
     if algo.replay == "frames" or (algo.replay == "auto" and is_image_space(obs_space)):
-        if prioritized or nstep is not None:
-            raise RLStudyError(
-                "the frame replay (each Atari frame stored once) does not support prioritized replay or "
-                "n_step > 1 yet; set algo.replay=plain (stores whole stacks, ~8x the memory) or drop them"
-            )
         n_actions = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 1
-        return FrameReplay(algo.buffer_size, obs_shape, num_envs, device, n_actions), None
-    args = (algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, device)
-    if prioritized:
-        return PrioritizedReplay(
-            *args, alpha=opts.priority_alpha, beta=opts.priority_beta, eps=opts.priority_eps
-        ), nstep
-    return ReplayBuffer(*args), nstep
+        frame_args = (algo.buffer_size, obs_shape, num_envs, device, n_actions, n, gamma, windows)
+        if per is None:
+            return FrameReplay(*frame_args)
+        return PrioritizedFrameReplay(
+            *frame_args, alpha=per.priority_alpha, beta=per.priority_beta, eps=per.priority_eps
+        )
+    args = (algo.buffer_size, obs_shape, obs_dtype, act_shape, act_dtype, device, num_envs, n, gamma, windows)
+    if per is None:
+        return ReplayBuffer(*args)
+    return PrioritizedReplayBuffer(
+        *args, alpha=per.priority_alpha, beta=per.priority_beta, eps=per.priority_eps
+    )
 
 
 def waits_for_fire(envs: gym.vector.VectorEnv, env_id: str) -> bool:
@@ -141,8 +140,8 @@ class Trainer:
         else:
             assert isinstance(cfg.algo, OffPolicyConfig)
             self.off_cfg = cfg.algo
-            self.replay, self.nstep = make_replay(
-                cfg.algo, space, act_space, agent.envs.num_envs, obs_dtype, agent.device
+            self.replay = make_replay(
+                cfg.algo, space, act_space, agent.envs.num_envs, obs_dtype, agent.device, self.im is not None
             )
             self.replay_beta0 = float(getattr(cfg.algo, "priority_beta", 1.0))
         # training action counts since the last update row (discrete actions): RUN_DIR/actions.csv
@@ -165,7 +164,6 @@ class Trainer:
             if self.algo.on_policy or not self.cfg.checkpoint.save_replay
             else self.replay.position(),
             "recent": list(self.recent),
-            "nstep": None if self.algo.on_policy or self.nstep is None else self.nstep.state_dict(),
             "action_counts": self.action_counts.clone(),
             "intrinsic": None if self.im is None else self.im.state_dict(),
         }
@@ -194,8 +192,6 @@ class Trainer:
                 self.replay.load(resume["arrays"], state["replay"])
             if state.get("action_counts") is not None:
                 self.action_counts.copy_(state["action_counts"])
-            if state.get("nstep") is not None and self.nstep is not None:
-                self.nstep.load_state_dict(state["nstep"])
             if state.get("intrinsic") is not None and self.im is not None:
                 self.im.load_state_dict(state["intrinsic"])
         set_rng_state(resume["rng"])
@@ -299,18 +295,8 @@ class Trainer:
         # statistics of the moment (``normalized``), so old entries never carry old statistics
         obs, nxt, rew = s.raw_obs, s.raw_next_obs, s.raw_rewards
         assert obs is not None and nxt is not None and rew is not None and s.env_done is not None
-        if self.nstep is not None:
-            ready = self.nstep.add(obs, s.actions, rew, nxt, s.terminated, s.truncated, s.valid)
-            if ready is not None:
-                assert isinstance(self.replay, ReplayBuffer)  # the frame replay refuses n-step
-                self.replay.add(**ready)
-        elif isinstance(self.replay, FrameReplay):
-            self.replay.add(obs, s.actions, rew, nxt, s.terminated, s.truncated, s.valid, s.env_done)
-        elif s.all_valid:
-            self.replay.add(obs, s.actions, rew, nxt, s.terminated, s.truncated)
-        else:
-            v = s.valid
-            self.replay.add(obs[v], s.actions[v], rew[v], nxt[v], s.terminated[v], s.truncated[v])
+        valid = None if s.all_valid else s.valid
+        self.replay.add(obs, s.actions, rew, nxt, s.terminated, s.truncated, valid, s.env_done)
         self.count(s, intrinsic=r_int)
         if self.action_counts.numel():
             acts = s.actions if s.all_valid else s.actions[s.valid]
