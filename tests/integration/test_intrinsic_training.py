@@ -114,6 +114,20 @@ PIXEL = {
         ],
         96,
     ),
+    "dqn-curiosity-nstep-per": (  # the frame replay's n-step windows, prioritised, with two envs
+        "dqn",
+        "curiosity",
+        [
+            "algo.learning_starts=32",
+            "algo.batch_size=8",
+            "algo.buffer_size=500",
+            "algo.train_freq=8",
+            "env.num_envs=2",
+            "algo.n_step=3",
+            "algo.prioritized=true",
+        ],
+        96,
+    ),
 }
 
 
@@ -137,6 +151,51 @@ def test_pixel_learners_train_with_im(tmp_path: Path, case: str) -> None:
     assert any(not torch.equal(before[k], after[k]) for k in before)
     updates = read_csv(agent.run_dir / "updates.csv")
     assert updates and math.isfinite(float(updates[-1]["im_reward_mean"]))
+
+
+NSTEP = {"dqn-rnd": ("dqn", "CartPole-v1", "rnd"), "sac-curiosity": ("sac", "Pendulum-v1", "curiosity")}
+
+
+@pytest.mark.parametrize("case", list(NSTEP))
+def test_off_policy_learners_train_with_im_and_nstep_returns(tmp_path: Path, case: str) -> None:
+    """n_step 3 with IM: the replay samples windows of 1-step transitions, the intrinsic stage
+    combines each step's reward and folds them; the learner gets 3-step batches and learns, and so
+    does the module."""
+    algo, env_id, method = NSTEP[case]
+    agent = rlstudy.create(
+        algo,
+        env_id,
+        run_dir=tmp_path / "run",
+        quiet=True,
+        total_steps=400,
+        intrinsic=method,
+        overrides=[*QUIET, *small_algo(algo), "algo.n_step=3", *SMALL_IM[method]],
+    )
+    assert agent.config.algo.n_step == 3  # type: ignore[union-attr]
+    horizons: list[torch.Tensor] = []
+    update = agent.algo.update
+
+    def spy(batch: Any) -> dict[str, float]:
+        assert batch.mask is None and batch.rewards.shape == (32,) and batch.intrinsic is not None
+        horizons.append(batch.horizon.clone())
+        return update(batch)
+
+    agent.algo.update = spy  # type: ignore[method-assign]
+    nets = {k: [p.detach().clone() for p in m.parameters()] for k, m in agent.algo.modules().items()}
+    before = im_params(agent)
+    agent.train()
+    assert agent._trainer.replay.windows  # type: ignore[union-attr]
+    after = im_params(agent)
+    agent.close()
+    h = torch.cat(horizons)
+    assert len(horizons) > 50 and set(h.tolist()) <= {1.0, 2.0, 3.0} and float((h == 3).float().mean()) > 0.8
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    learned = agent.algo.modules()
+    assert any(
+        not torch.equal(a, b) for k in nets for a, b in zip(nets[k], learned[k].parameters(), strict=True)
+    )
+    updates = read_csv(agent.run_dir / "updates.csv")
+    assert updates and all(math.isfinite(float(u["im_reward_mean"])) for u in updates)
 
 
 # --- the combined reward by hand --------------------------------------------------------------
@@ -276,12 +335,18 @@ def test_thesis_preset_carries_values_per_method() -> None:
         (["intrinsic.name=rndd"], "did you mean 'rnd'"),
         (["intrinsic.name=rnd", "intrinsic.beta=0.2"], "'beta' belongs to curiosity"),
         (["intrinsic.name=curiosity", "intrinsic.coef=-1"], "coef must be >= 0"),
-        (["intrinsic.name=rnd", "algo.n_step=3"], "set algo.n_step=1"),
     ],
 )
 def test_bad_intrinsic_config_is_a_config_error(overrides: list[str], needle: str) -> None:
     with pytest.raises(ConfigError, match=needle):
         build_config("dqn", "CartPole-v1", overrides=overrides)
+
+
+def test_nstep_returns_take_intrinsic_motivation() -> None:
+    """n-step targets are built when sampled, so every off-policy learner takes n_step > 1 with IM."""
+    for algo, env_id in (("dqn", "CartPole-v1"), ("td3", "Pendulum-v1"), ("sac_discrete", "CartPole-v1")):
+        c = build_config(algo, env_id, intrinsic="rnd", overrides=["algo.n_step=3"])
+        assert c.algo.n_step == 3 and isinstance(c.intrinsic, RNDConfig)  # type: ignore[union-attr]
 
 
 def test_non_episodic_intrinsic_returns_give_actor_critics_a_second_value_head() -> None:
@@ -432,6 +497,24 @@ RESUME = {
             "algo.learning_starts=200",
             "algo.train_freq=16",
             "algo.gradient_steps=4",
+        ],
+    ),
+    "dqn-rnd-nstep-per": (  # n-step windows combined per step, prioritised
+        "dqn",
+        2000,
+        1000,
+        [
+            *QUIET,
+            "intrinsic.name=rnd",
+            "intrinsic.init_steps=50",
+            "intrinsic.hidden=[32]",
+            "intrinsic.feature_dim=16",
+            "algo.learning_starts=200",
+            "algo.train_freq=16",
+            "algo.gradient_steps=4",
+            "algo.n_step=3",
+            "algo.prioritized=true",
+            "env.num_envs=2",
         ],
     ),
 }

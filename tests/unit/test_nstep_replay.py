@@ -1,19 +1,25 @@
 """n-step targets built when a batch is sampled, against values worked out by hand: the plain, the
 prioritised and the frame replay store 1-step transitions; a window follows its env, stops at the
 first terminated (bootstrap cut) or truncated (bootstrap kept) step, never crosses an episode end or
-the newest stored step, and runs across the ring's wrap."""
+the newest stored step, and runs across the ring's wrap. With intrinsic motivation each step's
+reward is combined before the discounted sum."""
 
 from __future__ import annotations
 
 from collections import deque
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
 from rlstudy.data.frames import FrameReplay, PrioritizedFrameReplay
 from rlstudy.data.replay import PrioritizedReplayBuffer, ReplayBuffer, Transitions
+from rlstudy.intrinsic import IMBatch, IntrinsicReturnNormalizer, IntrinsicReward, parse_intrinsic
+from rlstudy.intrinsic.base import NoIntrinsicConfig
+from rlstudy.train.collect import Step
+from rlstudy.train.intrinsic import IntrinsicStage
 
 GAMMA, N = 0.5, 3
 CPU = torch.device("cpu")
@@ -261,3 +267,77 @@ def test_prioritized_frame_replay_samples_by_priority_and_resumes() -> None:
     assert again.max_priority == rb.max_priority
     plain = FrameReplay(10, (4, 2, 2), 2, CPU, n_actions=16)
     assert rb.bytes_per_transition() == plain.bytes_per_transition() + rb.tree.tree.nbytes / 10
+
+
+# --- intrinsic rewards combined per step inside the n-step sum ---------------------------------
+
+
+class NextObsReward(IntrinsicReward):
+    """A stand-in module: the intrinsic reward of a transition is its next observation's value."""
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        return {}
+
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {}
+
+    def _reward(self, batch: IMBatch) -> torch.Tensor:
+        return batch.next_obs.reshape(-1).float()
+
+    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
+        return {"loss_seen": float(batch.obs.shape[0]), "obs_sum": float(batch.obs.sum())}
+
+
+def test_combined_nstep_reward_by_hand() -> None:
+    """r_t = r_ext,t + coef * r_int,t / scale at each step of the window, then the discounted sum;
+    the ring has wrapped, and the windows end truncated, terminated and at the newest step."""
+    rb, _ = filled("plain", windows=True)
+    space = gym.spaces.Box(-1e4, 1e4, (1,))
+    module = NextObsReward(NoIntrinsicConfig(), space, gym.spaces.Discrete(16))
+    cfg = parse_intrinsic({"name": "curiosity", "coef": 0.5, "gamma": 0.5})
+    stage = IntrinsicStage(module, cfg, IntrinsicReturnNormalizer(1, 0.5, True), num_envs=1)
+    one = torch.ones(1, dtype=torch.bool)
+    z = torch.zeros(1, dtype=torch.bool)
+    step = Step(
+        torch.zeros(1, 1), torch.zeros(1), {}, torch.zeros(1), z, z, torch.full((1, 1), 2.0), one, True
+    )
+    assert stage.observe(step).tolist() == [2.0]  # the normaliser has seen one intrinsic return, 2
+    # RunningMeanStd from (mean 0, var 1, count 1e-4) updated with one return, 2: its sqrt(var + 1e-8)
+    total = 1 + 1e-4
+    s = ((1e-4 + 4 * 1e-4 / total) / total + 1e-8) ** 0.5
+    assert float(stage.scale()) == pytest.approx(s, rel=1e-6)
+    rows = [(0, 4), (1, 4), (1, 5), (0, 8)]
+    slot = {(0, 4): 6, (1, 4): 7, (1, 5): 9, (0, 8): 3}  # where the stream put them
+    batch = rb.gather(torch.tensor([slot[k] for k in rows]))
+    terms = stage.sampled(batch, None, None, progress_remaining=1.0)
+    c = lambda ext, nxt: ext + 0.5 * nxt / s  # noqa: E731  (per-step combined reward)
+    want = [
+        # env 0 from t4: steps t4, t5, t6 (truncated; the final observation 6.5)
+        c(8, 5) + 0.5 * c(16, 6) + 0.25 * c(32, 6.5),
+        # env 1 from t4, across the wrap: t4, t5, t6
+        c(400, 1005) + 0.5 * c(500, 1006) + 0.25 * c(600, 1007),
+        # env 1 from t5: t5, t6, t7 (terminated; final observation 1007.5)
+        c(500, 1006) + 0.5 * c(600, 1007) + 0.25 * c(700, 1007.5),
+        # env 0 from t8: t8, t9, then the newest stored step ends it
+        c(64, 9) + 0.5 * c(128, 10),
+    ]
+    torch.testing.assert_close(batch.rewards, torch.tensor(want, dtype=torch.float32), rtol=1e-6, atol=1e-4)
+    assert batch.horizon is not None and batch.horizon.tolist() == [3.0, 3.0, 3.0, 2.0]
+    assert batch.terminated.tolist() == [0.0, 0.0, 1.0, 0.0] and batch.truncated.tolist() == [
+        1.0,
+        0.0,
+        0.0,
+        0.0,
+    ]
+    assert batch.next_obs[:, 0].tolist() == [6.5, 1007.0, 1007.5, 10.0]
+    assert batch.obs[:, 0].tolist() == [4.0, 1004.0, 1005.0, 8.0] and batch.actions.tolist() == [4, 4, 5, 8]
+    assert batch.mask is None  # folded: the learner gets an ordinary n-step batch
+    # the raw intrinsic n-step sums, and the module learned from the 4 sampled transitions only
+    assert batch.intrinsic is not None
+    torch.testing.assert_close(
+        batch.intrinsic, torch.tensor([5 + 3 + 1.625, 1005 + 503 + 251.75, 1006 + 503.5 + 251.875, 9 + 5.0])
+    )
+    assert terms["im_loss_seen"] == 4.0 and terms["im_obs_sum"] == 4 + 1004 + 1005 + 8
+    assert terms["im_reward_mean"] == pytest.approx(
+        np.mean([5, 6, 6.5, 1005, 1006, 1007, 1006, 1007, 1007.5, 9, 10])
+    )

@@ -154,34 +154,11 @@ def validate(data: dict[str, Any]) -> RunConfig:
         algo_cfg = algo_cls.model_validate(algo)
     except ValidationError as e:
         raise ConfigError(_format_error(e, "algo")) from None
-    check_pairing(ALGORITHMS[name].on_policy, algo_cfg, im_cfg)
     rest = {k: v for k, v in data.items() if k not in ("algo", "intrinsic")}
     try:
         return RunConfig.model_validate({**rest, "algo": algo_cfg, "intrinsic": im_cfg})
     except ValidationError as e:
         raise ConfigError(_format_error(e, "")) from None
-
-
-def check_pairing(on_policy: bool, algo: Any, im: Any) -> None:
-    """Refuse learner x intrinsic-method settings the trainer cannot do right (one line each).
-
-    On-policy learners take either ``episodic`` value: true, one value head learns the combined reward
-    (as the thesis); false (RND's default), the intrinsic reward is a second reward stream whose
-    returns run on across episode ends, which PPO and A2C learn with a second value head
-    (``algo.value_heads``, set to 2 by ``validate``) and REINFORCE adds as a Monte-Carlo return to the
-    end of the rollout (``algos/reinforce.py``). n-step targets are summed when stored (``data/nstep.py``),
-    so an intrinsic reward computed at sample time cannot enter them: IM needs ``algo.n_step: 1``.
-    Off-policy learners take either ``episodic`` value: their TD target bootstraps the combined reward
-    as it does the extrinsic one (a termination cuts it), and ``episodic`` only decides whether the
-    normaliser's discounted intrinsic return restarts at episode ends.
-    """
-    if im.name == "none":
-        return
-    if getattr(algo, "n_step", 1) > 1:
-        raise ConfigError(
-            f"algo.n_step={algo.n_step} with intrinsic.name={im.name}: n-step sums are built when transitions "
-            "are stored, before the intrinsic reward is known at sample time; set algo.n_step=1"
-        )
 
 
 def _select_algo(data: dict[str, Any], algo: str | None) -> dict[str, Any]:

@@ -48,8 +48,9 @@ class IntrinsicMethodConfig(Strict):
     intrinsic reward as a second reward stream whose returns ignore episode ends, discounted by
     ``gamma``: PPO and A2C learn it with a second value head (advantage algo.adv_coef * A_ext +
     algo.adv_coef2 * A_int, 2 and 1 by default), REINFORCE adds its Monte-Carlo return to the end of
-    the rollout. Off-policy learners bootstrap the combined reward through their one TD target either
-    way (``config/load.py``, ``check_pairing``)."""
+    the rollout. Off-policy learners bootstrap the combined reward through their one TD target (1- or
+    n-step) either way, as the extrinsic one (a termination cuts it): for them ``episodic`` only decides
+    whether the normaliser's intrinsic return restarts at episode ends."""
     gamma: float = Field(0.99, ge=0.0, le=1.0)
     """Discount of the intrinsic return (its normaliser and its value head)."""
     lr: float = Field(1e-3, gt=0.0)

@@ -13,7 +13,11 @@ never knows IM exists (ARCHITECTURE.md, Trainer).
   off-policy  at every vector step r_int (N,) of the collected step, for logging (intrinsic_return)
               and to advance the same normaliser along time; at every sampled batch r_int (B,)
               afresh from the module as it is now (never stale), combined with the scale of that
-              moment, then one module update on the batch; then the learner's update.
+              moment, then one module update on the batch; then the learner's update. With n-step
+              returns the replay samples windows (B, n) of 1-step transitions: r_int of every step
+              of each window, combined per step, r_t = r_ext,t + coef(t) * r_int,t / scale, then
+              summed with discounts into the n-step batch (``Transitions.fold``); the module learns
+              from the sampled transitions (each window's first step), as with 1-step returns.
 
 Intrinsic rewards are computed before the module learns from the batch they belong to.
 """
@@ -122,14 +126,33 @@ class IntrinsicStage:
         progress_remaining: float,
     ) -> dict[str, float]:
         """Fill ``batch.intrinsic`` and the combined ``batch.rewards`` from the module as it is now,
-        then train the module on the batch. ``raw_*``: observations before the normaliser, or None."""
-        im_batch = IMBatch(batch.obs, batch.actions, batch.next_obs, raw_obs, raw_next_obs)
+        then train the module on the batch. ``raw_*``: observations before the normaliser, or None.
+        A window batch (``batch.mask``, n-step returns) is combined per step and then folded into
+        the n-step batch the learner takes."""
+        im_batch = IMBatch(batch.obs, batch.actions, batch.next_obs, raw_obs, raw_next_obs, batch.mask)
         r_int = self.module.reward(im_batch)
-        batch.intrinsic = r_int
         scale = self.scale()
-        batch.rewards = combine_rewards(batch.rewards, r_int, self.coef(progress_remaining), scale)
+        combined = combine_rewards(batch.rewards, r_int, self.coef(progress_remaining), scale)
+        if batch.mask is None:
+            batch.intrinsic = r_int
+            batch.rewards = combined
+            seen = r_int
+        else:  # the sampled transitions are the windows' first steps
+            seen = r_int[batch.mask]
+
+            def first(x: torch.Tensor | None) -> torch.Tensor | None:
+                return None if x is None else x[:, 0]
+
+            im_batch = IMBatch(
+                batch.obs[:, 0],
+                batch.actions[:, 0],
+                batch.next_obs[:, 0],
+                first(raw_obs),
+                first(raw_next_obs),
+            )
+            batch.fold(combined, r_int)
         terms = self.module.update(im_batch)
-        return self._terms(terms, r_int, scale)
+        return self._terms(terms, seen, scale)
 
     # --- shared ----------------------------------------------------------------------------------
     def _terms(
