@@ -14,7 +14,11 @@ never knows IM exists (ARCHITECTURE.md, Trainer).
   off-policy  at every vector step r_int (N,) of the collected step, for logging (intrinsic_return)
               and to advance the same normaliser along time; at every sampled batch r_int (B,)
               afresh from the module as it is now (never stale), combined with the scale of that
-              moment, then one module update on the batch; then the learner's update.
+              moment, then one module update on the batch; then the learner's update. With n-step
+              returns the replay samples windows (B, n) of 1-step transitions: r_int of every step
+              of each window, combined per step, r_t = r_ext,t + coef(t) * r_int,t / scale, then
+              summed with discounts into the n-step batch (``Transitions.fold``); the module learns
+              from the sampled transitions (each window's first step), as with 1-step returns.
 
 Intrinsic rewards are computed before the module learns from the batch they belong to.
 """
@@ -122,13 +126,39 @@ class IntrinsicStage:
         progress_remaining: float,
     ) -> dict[str, float]:
         """Fill ``batch.intrinsic`` and the combined ``batch.rewards`` from the module as it is now,
-        then train the module on the batch. ``raw_*``: observations before the normaliser, or None."""
-        im_batch = IMBatch(batch.obs, batch.actions, batch.next_obs, raw_obs, raw_next_obs)
-        r_int, terms = self.module.reward_and_update(im_batch)
-        batch.intrinsic = r_int
-        scale = self.scale()
-        batch.rewards = combine_rewards(batch.rewards, r_int, self.coef(progress_remaining), scale)
-        return self._terms(terms, r_int, scale)
+        then train the module on the batch. ``raw_*``: observations before the normaliser, or None.
+        A window batch (``batch.mask``, n-step returns) is combined per step and then folded into
+        the n-step batch the learner takes; the module learns from the windows' first steps (the
+        sampled transitions), after the rewards of every step are known."""
+        coef, scale = self.coef(progress_remaining), self.scale()
+        if batch.mask is None:
+            im_batch = IMBatch(batch.obs, batch.actions, batch.next_obs, raw_obs, raw_next_obs)
+            r_int, terms = self.module.reward_and_update(im_batch)
+            batch.intrinsic = r_int
+            batch.rewards = combine_rewards(batch.rewards, r_int, coef, scale)
+            return self._terms(terms, r_int, scale)
+
+        def part(x: torch.Tensor | None, cols: slice | int) -> torch.Tensor | None:
+            return None if x is None else x[:, cols]
+
+        later = slice(1, None)
+        rest = IMBatch(
+            batch.obs[:, later], batch.actions[:, later], batch.next_obs[:, later],
+            part(raw_obs, later), part(raw_next_obs, later), batch.mask[:, later],
+        )  # fmt: skip
+        r_rest = self.module.reward(rest)  # before the module learns from the first steps
+        first = IMBatch(
+            batch.obs[:, 0],
+            batch.actions[:, 0],
+            batch.next_obs[:, 0],
+            part(raw_obs, 0),
+            part(raw_next_obs, 0),
+        )
+        r_first, terms = self.module.reward_and_update(first)
+        r_int = torch.cat([r_first[:, None], r_rest], dim=1)
+        seen = r_int[batch.mask]  # every step of the windows (fold drops the mask)
+        batch.fold(combine_rewards(batch.rewards, r_int, coef, scale), r_int)
+        return self._terms(terms, seen, scale)
 
     # --- shared ----------------------------------------------------------------------------------
     def _terms(
