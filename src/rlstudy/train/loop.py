@@ -209,7 +209,8 @@ class Trainer:
             self.replay = make_replay(
                 cfg.algo, space, act_space, envs.num_envs, obs_dtype, device, self.im is not None
             )
-            self.replay_beta0 = float(getattr(cfg.algo, "priority_beta", 1.0))
+            prio = cfg.algo if isinstance(cfg.algo, PrioritizedReplayConfig) else None
+            self.replay_beta0 = 1.0 if prio is None else float(prio.priority_beta)
         # training action counts since the last update row (discrete actions): RUN_DIR/actions.csv
         n_act = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 0
         self.action_counts = torch.zeros(n_act, dtype=torch.long, device=device)
