@@ -59,7 +59,7 @@ def test_ray_backend_retries_a_killed_worker(tmp_path) -> None:
                 break
         time.sleep(0.02)
     assert killed is not None, "no cell was caught mid-run"
-    _, err = proc.communicate(timeout=180)
+    _, err = proc.communicate(timeout=600)  # generous: a loaded 2-core machine starts Ray slowly
     assert proc.returncode == 0, err
     assert f"{killed['id']} failed (the worker was lost); retry 1 of 2" in err
     status = read_status(out / killed["id"])
