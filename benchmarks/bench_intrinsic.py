@@ -3,8 +3,8 @@ the same run without IM, in one run (issue 11's target: at most 1.5x slower).
 
 Each (algo, method) trains in a fresh subprocess with the CLI's Atari defaults and the method's Atari
 defaults, evaluation off, torch threads fixed (``--threads``, default 1 so the figures hold beside
-other work). DQN starts learning after 1,000 steps (its Atari default waits 100,000) so the timed
-part trains. The figure is env steps per second of training (``Agent.train_seconds``: collection,
+other work). DQN starts learning after 200 steps (its Atari default waits 100,000) so nearly all
+of the timed part is steady-state training, the regime of a long run. The figure is env steps per second of training (``Agent.train_seconds``: collection,
 updates and the IM module's reward and training; RND's random-agent warm-up of its observation
 normaliser happens before and is reported apart, as setup). Runs of one algo alternate with their
 no-IM twin in the order given, so a change in the machine's load hits both.
@@ -39,7 +39,7 @@ def run_one(algo: str, method: str, steps: int, threads: int) -> dict[str, Any]:
         f"train.torch_threads={threads}",
     ]
     if algo == "dqn":
-        over += ["algo.learning_starts=1000", "algo.buffer_size=20000"]
+        over += ["algo.learning_starts=200", "algo.buffer_size=20000"]
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         agent = rlstudy.create(
