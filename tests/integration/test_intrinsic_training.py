@@ -19,13 +19,14 @@ from rlstudy.algos.base import OnPolicyAlgorithm
 from rlstudy.config.load import build_config
 from rlstudy.data.rollout import Rollout
 from rlstudy.errors import ConfigError
-from rlstudy.intrinsic import IMBatch, IntrinsicReturnNormalizer, IntrinsicReward, parse_intrinsic
+from rlstudy.intrinsic import IntrinsicReturnNormalizer, parse_intrinsic
 from rlstudy.intrinsic.base import NoIntrinsicConfig
 from rlstudy.intrinsic.curiosity import CuriosityConfig
 from rlstudy.intrinsic.empowerment import EmpowermentConfig
 from rlstudy.intrinsic.rnd import RNDConfig
 from rlstudy.io.logging import read_csv
 from rlstudy.train.intrinsic import IntrinsicStage
+from stand_ins import ObsReward
 
 QUIET = ["log.tensorboard=false", "train.eval_every=null"]
 ON_POLICY = ["ppo", "a2c", "reinforce"]
@@ -200,22 +201,6 @@ def test_off_policy_learners_train_with_im_and_nstep_returns(tmp_path: Path, cas
 
 
 # --- the combined reward by hand --------------------------------------------------------------
-
-
-class ObsReward(IntrinsicReward):
-    """A stand-in module: the intrinsic reward of a transition is its next observation's value."""
-
-    def modules(self) -> dict[str, torch.nn.Module]:
-        return {}
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {}
-
-    def _reward(self, batch: IMBatch) -> torch.Tensor:
-        return batch.next_obs.reshape(-1).float()
-
-    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        return {"loss_seen": float(batch.obs.shape[0])}
 
 
 def rms_std(values: list[float]) -> float:

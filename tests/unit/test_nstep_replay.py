@@ -16,10 +16,11 @@ import torch
 
 from rlstudy.data.frames import FrameReplay, PrioritizedFrameReplay
 from rlstudy.data.replay import PrioritizedReplayBuffer, ReplayBuffer, Transitions
-from rlstudy.intrinsic import IMBatch, IntrinsicReturnNormalizer, IntrinsicReward, parse_intrinsic
+from rlstudy.intrinsic import IntrinsicReturnNormalizer, parse_intrinsic
 from rlstudy.intrinsic.base import NoIntrinsicConfig
 from rlstudy.train.collect import Step
 from rlstudy.train.intrinsic import IntrinsicStage
+from stand_ins import ObsReward
 
 GAMMA, N = 0.5, 3
 CPU = torch.device("cpu")
@@ -272,28 +273,12 @@ def test_prioritized_frame_replay_samples_by_priority_and_resumes() -> None:
 # --- intrinsic rewards combined per step inside the n-step sum ---------------------------------
 
 
-class NextObsReward(IntrinsicReward):
-    """A stand-in module: the intrinsic reward of a transition is its next observation's value."""
-
-    def modules(self) -> dict[str, torch.nn.Module]:
-        return {}
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {}
-
-    def _reward(self, batch: IMBatch) -> torch.Tensor:
-        return batch.next_obs.reshape(-1).float()
-
-    def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        return {"loss_seen": float(batch.obs.shape[0]), "obs_sum": float(batch.obs.sum())}
-
-
 def test_combined_nstep_reward_by_hand() -> None:
     """r_t = r_ext,t + coef * r_int,t / scale at each step of the window, then the discounted sum;
     the ring has wrapped, and the windows end truncated, terminated and at the newest step."""
     rb, _ = filled("plain", windows=True)
     space = gym.spaces.Box(-1e4, 1e4, (1,))
-    module = NextObsReward(NoIntrinsicConfig(), space, gym.spaces.Discrete(16))
+    module = ObsReward(NoIntrinsicConfig(), space, gym.spaces.Discrete(16))
     cfg = parse_intrinsic({"name": "curiosity", "coef": 0.5, "gamma": 0.5})
     stage = IntrinsicStage(module, cfg, IntrinsicReturnNormalizer(1, 0.5, True), num_envs=1)
     one = torch.ones(1, dtype=torch.bool)
