@@ -18,8 +18,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -28,6 +26,8 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+from report_io import machine, versions, write_report
 
 ENV_ID = "CartPole-v1"
 THRESHOLD = 475.0
@@ -372,18 +372,6 @@ def markdown(runs: list[dict[str, Any]], summary: list[dict[str, Any]], budget: 
     return "\n".join(lines)
 
 
-def versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version()}
-    for pkg in ("rlstudy", "stable-baselines3", "tianshou", "torch", "gymnasium", "numpy"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -443,19 +431,12 @@ def main(argv: list[str] | None = None) -> int:
             "sb3": {algo: sb3_hyperparameters(algo, args.budget) for algo in args.algos},
             "tianshou": {algo: tianshou_hyperparameters(algo) for algo in args.algos},
         },
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor(),
-            "cpus": os.cpu_count(),
-        },
+        "machine": machine(),
         "versions": versions(),
         "runs": runs,
         "summary": summary,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"\nwrote {args.out}", file=sys.stderr)
-    return 1 if any("error" in r for r in runs) else 0
+    return write_report(args.out, report, runs)
 
 
 if __name__ == "__main__":

@@ -34,8 +34,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -45,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from bench_default_runs import THRESHOLDS, default_budget, final_progress, timed, train_command
+from report_io import machine, versions, write_report
 
 TASKS = ("ppo:CartPole-v1", "dqn:CartPole-v1", "sac:Pendulum-v1", "td3:Pendulum-v1", "ddpg:Pendulum-v1")
 LIBS = ("rlstudy", "sb3", "tianshou")
@@ -297,18 +296,6 @@ def markdown(
     return "\n".join(lines)
 
 
-def versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version()}
-    for pkg in ("rlstudy", "stable-baselines3", "tianshou", "torch", "gymnasium", "numpy"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
-
-
 def recipes(tasks: list[str], libs: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {"rlstudy": "built-in defaults (src/rlstudy/config/defaults.py), `rlstudy train`"}
     if "sb3" in libs:
@@ -386,21 +373,14 @@ def main(argv: list[str] | None = None) -> int:
             "torch_threads": "as each library leaves them (rlstudy: its own rule; SB3, Tianshou: torch's default)",
             "recipes": recipes(args.tasks, args.libs),
         },
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor(),
-            "cpus": os.cpu_count(),
-        },
+        "machine": machine(),
         "versions": versions(),
         "runs": runs,
         "summary": summary,
         "time_to_threshold": thresholds,
         "ratios": ratios,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"\nwrote {args.out}", file=sys.stderr)
-    return 1 if any("error" in r for r in runs) else 0
+    return write_report(args.out, report, runs)
 
 
 if __name__ == "__main__":
