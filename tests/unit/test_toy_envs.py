@@ -95,6 +95,23 @@ def test_deep_sea_action_mapping_follows_the_seed() -> None:
     assert (a.action_right == mapping).all()
 
 
+def test_deep_sea_mapping_seed_shares_one_problem_across_env_seeds() -> None:
+    """With ``mapping_seed`` every env of a vector env gets the same mapping whatever its own seed."""
+    envs = gym.vector.SyncVectorEnv([lambda: DeepSeaEnv(12, mapping_seed=3) for _ in range(3)])
+    envs.reset(seed=100)  # sub-env seeds 100, 101, 102
+    maps = [e.unwrapped.action_right for e in envs.envs]
+    assert all((m == maps[0]).all() for m in maps)
+    other = DeepSeaEnv(12, mapping_seed=4)
+    other.reset(seed=100)
+    assert (other.action_right != maps[0]).any()
+    single = DeepSeaEnv(12, mapping_seed=3)
+    single.reset(seed=7)
+    single.reset(seed=8)  # a new env seed keeps the mapping
+    assert (single.action_right == maps[0]).all()
+    check_env(DeepSeaEnv(12, mapping_seed=3), skip_render_check=True)
+    envs.close()
+
+
 def test_deep_sea_state_round_trip() -> None:
     env = DeepSeaEnv(8)
     env.reset(seed=2)

@@ -63,17 +63,22 @@ class DeepSeaEnv(gym.Env):
     ``deep_sea``): an N x N grid, the agent starts top left and falls one row per step, moving one
     column left or right (clipped at the walls). Going right costs 0.01 / N; reward 1 comes only from
     going right in the bottom-right cell, so one action sequence of N in 2^N finds it. Which action
-    means "right" is drawn per cell from the env's RNG when it is seeded. Episodes last N steps and end
-    by termination. Observation: one-hot (N, N) float32 of (row, column), all zeros after the last
-    step; actions Discrete(2).
+    means "right" is drawn per cell from the env's RNG when it is seeded, or, with ``mapping_seed``,
+    from that seed once (bsuite's ``mapping_seed``): give it to have every env of a vector env face
+    the same problem (their own seeds differ, and with them their mappings). Episodes last N steps
+    and end by termination. Observation: one-hot (N, N) float32 of (row, column), all zeros after the
+    last step; actions Discrete(2).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, size: int = 10, render_mode: str | None = None) -> None:
+    def __init__(
+        self, size: int = 10, mapping_seed: int | None = None, render_mode: str | None = None
+    ) -> None:
         if size < 1:
             raise ValueError(f"size must be >= 1, got {size}")
         self.size = int(size)
+        self.mapping_seed = mapping_seed
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(0.0, 1.0, shape=(self.size, self.size), dtype=np.float32)
         self.action_space = gym.spaces.Discrete(2)
@@ -91,7 +96,12 @@ class DeepSeaEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if seed is not None or not self._mapped:
+        if self.mapping_seed is not None:
+            if not self._mapped:
+                rng = np.random.default_rng(self.mapping_seed)
+                self.action_right = rng.integers(0, 2, size=(self.size, self.size)).astype(np.int64)
+                self._mapped = True
+        elif seed is not None or not self._mapped:
             self.action_right = self.np_random.integers(0, 2, size=(self.size, self.size)).astype(np.int64)
             self._mapped = True
         self.row, self.column = 0, 0
