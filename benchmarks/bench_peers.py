@@ -339,11 +339,24 @@ def main(argv: list[str] | None = None) -> int:
         for t in args.tasks
         for lib in args.libs
     }
+    # every finished run is appended to a JSON-lines file beside the report, so an interrupted
+    # benchmark picks up where it stopped (a run is redone only if its budget changed)
+    partial = args.out.with_suffix(".partial.jsonl")
+    done = {}
+    if partial.exists():
+        for line in partial.read_text().splitlines():
+            r = json.loads(line)
+            done[(r["task"], r["seed"], r["library"], r["budget"])] = r
     runs: list[dict[str, Any]] = []
     # libraries alternate within each seed, so slow drifts in machine load hit all alike
     plan = [(t, seed, lib) for t in args.tasks for seed in args.seeds for lib in args.libs]
     for i, (task, seed, lib) in enumerate(plan, 1):
         algo, env_id = task.split(":")
+        key = (task, seed, lib, budgets[(task, lib)])
+        if key in done and "error" not in done[key]:
+            print(f"[{i}/{len(plan)}] {task} {lib} seed {seed}: done before ({partial})", file=sys.stderr)
+            runs.append(done[key])
+            continue
         steps = budgets[(task, lib)]
         print(f"[{i}/{len(plan)}] {task} {lib} seed {seed}, {steps:,} steps ...", file=sys.stderr, flush=True)
         r = run_one(lib, algo, env_id, seed, steps, args.overrides)
@@ -352,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"    {r['wall_s']:.1f} s, final {r['final_return']:.1f}", file=sys.stderr, flush=True)
         runs.append(r)
+        partial.parent.mkdir(parents=True, exist_ok=True)
+        with partial.open("a") as f:
+            f.write(json.dumps(r) + "\n")
 
     summary = summarize_runs(runs, args.tasks, args.libs)
     thresholds = read_thresholds(args.threshold_dir, args.tasks, args.libs)
