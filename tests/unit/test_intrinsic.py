@@ -404,6 +404,55 @@ def test_icm_reward_scale_is_eta_over_two() -> None:
     assert torch.allclose(four.reward(batch), 4.0 * one.reward(batch))  # same seed, same networks
 
 
+def test_icm_unit_features_measure_direction_not_length() -> None:
+    """``unit_features``: phi has unit length, so an encoder whose outputs grow (as the inverse model
+    trains them) leaves the reward where it was; without it the reward grows with the square."""
+    for unit in (True, False):
+        m = module("curiosity", VEC, DISCRETE, unit_features=unit)
+        assert isinstance(m, Curiosity)
+        batch = synthetic(DISCRETE, (8,))
+        before = m.reward(batch)
+        if unit:
+            assert torch.allclose(m.encode(batch.obs).norm(dim=-1), torch.ones(8))
+        last = [x for x in m.encoder.modules() if isinstance(x, torch.nn.Linear)][-1]
+        with torch.no_grad():
+            last.weight.mul_(10.0)
+            last.bias.mul_(10.0)
+        after = m.reward(batch)
+        if unit:
+            assert torch.allclose(after, before, rtol=1e-4, atol=1e-6)
+        else:
+            assert (after > 10.0 * before).all()
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_update_every_trains_the_module_on_every_kth_batch(every: int) -> None:
+    """``intrinsic.update_every``: the stage trains the module on batches 0, k, 2k, ... and gives
+    every batch the reward of the module as it is; the count survives a checkpoint."""
+    from rlstudy.data.replay import Transitions
+    from rlstudy.train.intrinsic import IntrinsicStage
+
+    section = parse_intrinsic({"name": "rnd", "update_every": every, "normalize": False})
+    m = make_intrinsic(section, VEC, DISCRETE, seed=0)
+    assert m is not None
+    stage = IntrinsicStage(m, section, None, num_envs=1)
+    trained = []
+    for i in range(7):
+        b = synthetic(DISCRETE, (16,), seed=i)
+        before, expect = _params(m), m.reward(b)
+        zeros = torch.zeros(16)
+        batch = Transitions(b.obs, b.actions, zeros.clone(), b.next_obs, zeros, zeros)
+        terms = stage.sampled(batch, None, None, progress_remaining=1.0)
+        assert batch.intrinsic is not None and torch.equal(batch.intrinsic, expect)
+        changed = any(not torch.equal(before[k], p) for k, p in _params(m).items())
+        assert changed == ("im_loss_rnd" in terms)
+        trained.append(changed)
+    assert trained == [i % every == 0 for i in range(7)]
+    again = IntrinsicStage(m, section, None, num_envs=1)
+    again.load_state_dict(stage.state_dict())
+    assert again.learns() == (7 % every == 0)
+
+
 # --- config -----------------------------------------------------------------------------------
 
 

@@ -59,6 +59,11 @@ class IntrinsicMethodConfig(Strict):
     """Adam epsilon."""
     max_grad_norm: float | None = Field(None, gt=0.0)
     """Clip the module's global gradient norm to this value; null disables clipping."""
+    update_every: int = Field(1, ge=1)
+    """Train the module on every k-th batch that passes through it (a rollout, or a sampled batch of
+    an off-policy learner); every batch still gets its reward from the module as it is. 1 trains on
+    all; more trades how fast the bonus of visited states decays for speed (an off-policy learner
+    samples a batch every ``train_freq`` steps, so its module trains far more often than PPO's)."""
 
     @field_validator("coef")
     @classmethod

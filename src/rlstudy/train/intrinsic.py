@@ -59,6 +59,20 @@ class IntrinsicStage:
     ) -> None:
         self.module, self.cfg, self.norm = module, cfg, norm
         self.episode_sum = np.zeros(num_envs, dtype=np.float64)
+        self.batches = 0  # batches passed through, for ``update_every``
+
+    def learns(self) -> bool:
+        """Whether the module trains on the batch passing now (every ``update_every``-th, the first
+        included); counts the batch."""
+        k, self.batches = self.batches, self.batches + 1
+        return k % self.cfg.update_every == 0
+
+    def reward_and_maybe_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, float]]:
+        """The batch's intrinsic reward from the module as it is, and, on every ``update_every``-th
+        batch, one module update on it (its loss terms; none on the other batches)."""
+        if self.learns():
+            return self.module.reward_and_update(batch)
+        return self.module.reward(batch), {}
 
     def coef(self, progress_remaining: float) -> float:
         return schedule_at(self.cfg.coef, progress_remaining)
@@ -77,7 +91,7 @@ class IntrinsicStage:
         one stream, ``r.rewards`` combined; two (non-episodic), ``r.rewards`` extrinsic and
         ``r.rewards2`` the scaled intrinsic reward."""
         batch = IMBatch(r.obs, r.actions, r.next_obs, r.raw_obs, r.raw_next_obs, r.valid)
-        r_int, terms = self.module.reward_and_update(batch)
+        r_int, terms = self.reward_and_maybe_update(batch)
         r.intrinsic.copy_(r_int)
         if self.norm is not None:
             self.norm.update(r_int, r.terminated | r.truncated, r.valid)
@@ -133,7 +147,7 @@ class IntrinsicStage:
         coef, scale = self.coef(progress_remaining), self.scale()
         if batch.mask is None:
             im_batch = IMBatch(batch.obs, batch.actions, batch.next_obs, raw_obs, raw_next_obs)
-            r_int, terms = self.module.reward_and_update(im_batch)
+            r_int, terms = self.reward_and_maybe_update(im_batch)
             batch.intrinsic = r_int
             batch.rewards = combine_rewards(batch.rewards, r_int, coef, scale)
             return self._terms(terms, r_int, scale)
@@ -154,7 +168,7 @@ class IntrinsicStage:
             part(raw_obs, 0),
             part(raw_next_obs, 0),
         )
-        r_first, terms = self.module.reward_and_update(first)
+        r_first, terms = self.reward_and_maybe_update(first)
         r_int = torch.cat([r_first[:, None], r_rest], dim=1)
         seen = r_int[batch.mask]  # every step of the windows (fold drops the mask)
         batch.fold(combine_rewards(batch.rewards, r_int, coef, scale), r_int)
@@ -177,7 +191,8 @@ class IntrinsicStage:
 
     def state_dict(self) -> dict[str, Any]:
         """The trainer's part (episode sums in flight); the module and normaliser belong to the Agent."""
-        return {"episode_sum": self.episode_sum.tolist()}
+        return {"episode_sum": self.episode_sum.tolist(), "batches": self.batches}
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
         self.episode_sum = np.asarray(s["episode_sum"], dtype=np.float64).copy()
+        self.batches = int(s.get("batches", 0))  # checkpoints before update_every trained on every batch

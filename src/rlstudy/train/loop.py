@@ -412,6 +412,7 @@ class Trainer:
         if crossed and progress.global_step > cfg.learning_starts:
             n_updates = crossed * cfg.gradient_steps
             sums: dict[str, float] = {}
+            counts: dict[str, int] = {}  # the IM module's terms come only from batches it trained on
             per = self.replay if isinstance(self.replay, PrioritizedReplay) else None
             if per is not None:
                 frac = min(progress.global_step / max(self.cfg.train.total_steps, 1), 1.0)
@@ -431,9 +432,10 @@ class Trainer:
                     )
                 for k, x in {**self.algo.update(batch), **im_terms}.items():
                     sums[k] = sums.get(k, 0.0) + x
+                    counts[k] = counts.get(k, 0) + 1
                 if per is not None and batch.new_priorities is not None and batch.indices is not None:
                     per.update_priorities(batch.indices, batch.new_priorities)
-            self.log_update({k: x / n_updates for k, x in sums.items()})
+            self.log_update({k: x / counts[k] for k, x in sums.items()})
 
     def normalized(self, batch: Transitions) -> Transitions:
         """A sampled batch of raw values as the learner sees them: observations and rewards through

@@ -1,0 +1,146 @@
+"""Exploration benchmark (not in CI): PPO or DQN on ALE/MontezumaRevenge-v5 with no intrinsic
+motivation, RND, curiosity (ICM) or empowerment, 2,000,000 frames (500,000 agent steps at frame
+skip 4) by default, one run per call so that runs can be spread over sessions.
+
+Each run uses the CLI's Atari defaults for the learner and the method's own defaults; PPO runs use
+extrinsic gamma 0.999 whatever the method (the RND paper's setting, Burda et al. 2018), so the runs
+differ only in the bonus. Reported from the run's own logs: training episodes, the best and the mean
+training-episode score (raw game score), the step of the first scoring episode, the most rooms one
+training episode entered (``episodes.csv`` ``rooms``), then the final agent's evaluation (whole games,
+greedy and sampled actions): mean score and the rooms entered over all its games.
+
+Usage: python benchmarks/learn_montezuma.py --algo ppo --method rnd [--frames 2000000] [--seed 0]
+           [--games 5] [--threads 1] [--set KEY=VALUE ...]
+       python benchmarks/learn_montezuma.py --report      # Markdown table of every stored result
+Results: benchmarks/results/montezuma/<algo>_<method>_s<seed>.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rlstudy
+from rlstudy.io.logging import read_csv
+
+GAME = "ALE/MontezumaRevenge-v5"
+RESULTS = Path(__file__).resolve().parent / "results" / "montezuma"
+PUBLISHED = (
+    "Published, for scale (far larger budgets): RND paper (Burda et al. 2018) PPO + RND 8,152 and PPO "
+    "without a bonus 2,497, both at about 2 billion frames; CleanRL's PPO without a bonus 0.08 at 40M "
+    "frames (ppo_atari_envpool_xla_jax) and PPO + RND 7,100 at about 2 billion (one seed)."
+)
+
+
+def overrides(algo: str, threads: int, extra: list[str]) -> list[str]:
+    over = [
+        "log.tensorboard=false",
+        "train.eval_every=null",
+        "checkpoint.save_best=false",
+        "checkpoint.save_replay=false",
+        f"train.torch_threads={threads}",
+    ]
+    if algo == "ppo":
+        over.append("algo.gamma=0.999")
+    return [*over, *extra]
+
+
+def summarize_training(run_dir: Path) -> dict[str, Any]:
+    rows = read_csv(run_dir / "episodes.csv")
+    scores = [float(r["return"]) for r in rows]
+    rooms = [int(r["rooms"]) for r in rows if r.get("rooms") not in (None, "")]
+    scoring = [int(r["global_step"]) for r in rows if float(r["return"]) > 0]
+    return {
+        "episodes": len(rows),
+        "best_score": max(scores, default=0.0),
+        "mean_score": sum(scores) / len(scores) if scores else 0.0,
+        "scoring_episodes": len(scoring),
+        "first_score_step": scoring[0] if scoring else None,
+        "max_rooms_in_an_episode": max(rooms, default=0),
+    }
+
+
+def run(a: argparse.Namespace) -> dict[str, Any]:
+    run_dir = a.run_dir or Path("runs") / f"montezuma-{a.algo}-{a.method}-s{a.seed}"
+    agent = rlstudy.create(
+        a.algo,
+        GAME,
+        seed=a.seed,
+        run_dir=run_dir,
+        total_steps=a.frames // 4,
+        quiet=True,
+        overwrite=True,
+        intrinsic=None if a.method == "none" else a.method,
+        overrides=overrides(a.algo, a.threads, a.set),
+    )
+    t0 = time.perf_counter()
+    agent.train()
+    wall = time.perf_counter() - t0
+    out: dict[str, Any] = {
+        "game": GAME,
+        "algo": a.algo,
+        "method": a.method,
+        "seed": a.seed,
+        "overrides": overrides(a.algo, a.threads, a.set),
+        "frames": agent.global_step * 4,
+        "train_seconds": agent.train_seconds,
+        "wall_seconds": wall,
+        **summarize_training(run_dir),
+    }
+    for name, det in (("greedy", True), ("sampled", False)):
+        ev = agent.evaluate(a.games, deterministic=det, seed=7)
+        out[f"{name}_mean"] = ev["mean_return"]
+        out[f"{name}_returns"] = ev["returns"]
+        out[f"{name}_rooms"] = ev["rooms_visited"]
+    agent.close()
+    return out
+
+
+def report() -> str:
+    rows = [json.loads(p.read_text()) for p in sorted(RESULTS.glob("*.json"))]
+    lines = [
+        "| algo | method | seed | frames | training episodes | best score | episodes scoring | "
+        "first score at step | most rooms in an episode | greedy score / rooms | sampled score / rooms | "
+        "hours |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|---:|",
+    ]
+    for r in rows:
+        first = "-" if r["first_score_step"] is None else f"{r['first_score_step']:,}"
+        lines.append(
+            f"| {r['algo'].upper()} | {r['method']} | {r['seed']} | {r['frames']:,} | {r['episodes']:,} | "
+            f"{r['best_score']:.0f} | {r['scoring_episodes']} | {first} | {r['max_rooms_in_an_episode']} | "
+            f"{r['greedy_mean']:.0f} / {r['greedy_rooms']} | {r['sampled_mean']:.0f} / {r['sampled_rooms']} | "
+            f"{r['train_seconds'] / 3600:.2f} |"
+        )
+    return "\n".join(lines) + "\n\n" + PUBLISHED
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--algo", choices=("ppo", "dqn"), default="ppo")
+    ap.add_argument("--method", choices=("none", "rnd", "curiosity", "empowerment"), default="none")
+    ap.add_argument("--frames", type=int, default=2_000_000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--games", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--set", action="append", default=[], help="config override, KEY=VALUE")
+    ap.add_argument("--run-dir", type=Path, default=None)
+    ap.add_argument("--report", action="store_true", help="print the table of every stored result")
+    a = ap.parse_args()
+    if a.report:
+        print(report())
+        return 0
+    result = run(a)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / f"{a.algo}_{a.method}_s{a.seed}.json"
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps({k: v for k, v in result.items() if not k.endswith("returns")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
