@@ -10,7 +10,8 @@ normaliser happens before and is reported apart, as setup). Runs of one algo alt
 no-IM twin in the order given, so a change in the machine's load hits both.
 
 Usage: python benchmarks/bench_intrinsic.py [--ppo-steps 8192] [--dqn-steps 3000] [--threads 1]
-       [--methods rnd curiosity empowerment] [--out PATH]
+       [--methods rnd curiosity empowerment] [--set KEY=VALUE ...] [--out PATH]
+``--set`` applies to the IM runs only (e.g. ``--set intrinsic.update_every=4``).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ GAME = "ALE/SpaceInvaders-v5"
 OUT = Path(__file__).resolve().parent / "results" / "intrinsic_cost.json"
 
 
-def run_one(algo: str, method: str, steps: int, threads: int) -> dict[str, Any]:
+def run_one(algo: str, method: str, steps: int, threads: int, im_set: list[str]) -> dict[str, Any]:
     import rlstudy
 
     over = [
@@ -40,6 +41,8 @@ def run_one(algo: str, method: str, steps: int, threads: int) -> dict[str, Any]:
     ]
     if algo == "dqn":
         over += ["algo.learning_starts=200", "algo.buffer_size=20000"]
+    if method != "none":
+        over += im_set
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         agent = rlstudy.create(
@@ -67,11 +70,12 @@ def main() -> None:
     p.add_argument("--algos", nargs="+", default=["ppo", "dqn"])
     p.add_argument("--methods", nargs="+", default=["rnd", "curiosity", "empowerment"])
     p.add_argument("--out", type=Path, default=OUT)
+    p.add_argument("--set", dest="im_set", action="append", default=[], help="KEY=VALUE for the IM runs only")
     p.add_argument("--child", nargs=3, metavar=("ALGO", "METHOD", "STEPS"), help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child:
         algo, method, steps = a.child
-        print(json.dumps(run_one(algo, method, int(steps), a.threads)))
+        print(json.dumps(run_one(algo, method, int(steps), a.threads, a.im_set)))
         return
     results: dict[str, dict[str, Any]] = {}
     for algo in a.algos:
@@ -79,6 +83,7 @@ def main() -> None:
         for method in a.methods:
             for m in ("none", method):
                 cmd = [sys.executable, __file__, "--threads", str(a.threads), "--child", algo, m, str(steps)]
+                cmd += [f"--set={o}" for o in a.im_set]
                 res = subprocess.run(cmd, capture_output=True, text=True, check=True)
                 r = json.loads(res.stdout.strip().splitlines()[-1])
                 results.setdefault(f"{algo}/{m}", {"runs": []})["runs"].append(r)
@@ -102,7 +107,9 @@ def main() -> None:
         )
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(
-        json.dumps({"game": GAME, "threads": a.threads, "rows": rows, "runs": results}, indent=2)
+        json.dumps(
+            {"game": GAME, "threads": a.threads, "im_set": a.im_set, "rows": rows, "runs": results}, indent=2
+        )
     )
 
 

@@ -404,27 +404,6 @@ def test_icm_reward_scale_is_eta_over_two() -> None:
     assert torch.allclose(four.reward(batch), 4.0 * one.reward(batch))  # same seed, same networks
 
 
-def test_icm_unit_features_measure_direction_not_length() -> None:
-    """``unit_features``: phi has unit length, so an encoder whose outputs grow (as the inverse model
-    trains them) leaves the reward where it was; without it the reward grows with the square."""
-    for unit in (True, False):
-        m = module("curiosity", VEC, DISCRETE, unit_features=unit)
-        assert isinstance(m, Curiosity)
-        batch = synthetic(DISCRETE, (8,))
-        before = m.reward(batch)
-        if unit:
-            assert torch.allclose(m.encode(batch.obs).norm(dim=-1), torch.ones(8))
-        last = [x for x in m.encoder.modules() if isinstance(x, torch.nn.Linear)][-1]
-        with torch.no_grad():
-            last.weight.mul_(10.0)
-            last.bias.mul_(10.0)
-        after = m.reward(batch)
-        if unit:
-            assert torch.allclose(after, before, rtol=1e-4, atol=1e-6)
-        else:
-            assert (after > 10.0 * before).all()
-
-
 @pytest.mark.parametrize("every", [1, 3])
 def test_update_every_trains_the_module_on_every_kth_batch(every: int) -> None:
     """``intrinsic.update_every``: the stage trains the module on batches 0, k, 2k, ... and gives

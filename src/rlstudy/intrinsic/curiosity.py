@@ -43,9 +43,6 @@ class CuriosityConfig(IntrinsicMethodConfig):
     """Activation between hidden layers."""
     cnn: Literal["nature", "thesis"] = "nature"
     """Encoder on pixels: the Nature DQN CNN (512 features) or the thesis variant (128)."""
-    unit_features: bool = False
-    """Scale each feature vector phi(s) to unit length, so the forward error (and the reward) measures
-    where phi points, not how long its vectors have grown while the inverse model trains."""
 
 
 class Curiosity(IntrinsicReward):
@@ -78,26 +75,22 @@ class Curiosity(IntrinsicReward):
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"icm": self.opt}
 
-    def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        phi = self.encoder(obs)
-        return nn.functional.normalize(phi, dim=-1) if self.cfg.unit_features else phi
-
     def _forward_error(self, phi: torch.Tensor, a: torch.Tensor, phi_next: torch.Tensor) -> torch.Tensor:
         """||f(phi(s), a) - phi(s')||^2 per transition, (B,)."""
         pred = self.forward_model(torch.cat([phi, a], dim=-1))
         return (pred - phi_next).pow(2).sum(-1)
 
     def _reward(self, batch: IMBatch) -> torch.Tensor:
-        phi, phi_next = self.encode(batch.obs), self.encode(batch.next_obs)
+        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
         return self.cfg.eta / 2.0 * self._forward_error(phi, self.action_features(batch.actions), phi_next)
 
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        phi, phi_next = self.encode(batch.obs), self.encode(batch.next_obs)
+        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
         return self._learn(phi, phi_next, batch.actions)
 
     def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
         # One encoder pass serves both: the reward is eta times the forward loss of each row.
-        phi, phi_next = self.encode(batch.obs), self.encode(batch.next_obs)
+        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
         with torch.no_grad():
             a = self.action_features(batch.actions)
             r = self.cfg.eta / 2.0 * self._forward_error(phi, a, phi_next)
