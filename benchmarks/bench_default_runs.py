@@ -81,7 +81,8 @@ def final_progress(run: Path) -> tuple[int, float]:
 def startup_seconds(algo: str, env_id: str, folder: Path, overrides: list[str]) -> float:
     """Wall time of the same command for one step without periodic evaluation."""
     run = folder / f"{algo}-{env_id}-startup"
-    return timed(train_command(algo, env_id, 0, 1, run, [*overrides, "train.eval_every=null"]))
+    keep = [o for o in overrides if not o.startswith("train.total_steps=")]  # it would beat the one step
+    return timed(train_command(algo, env_id, 0, 1, run, [*keep, "train.eval_every=null"]))
 
 
 def run_one(

@@ -29,16 +29,22 @@ GAME = "ALE/SpaceInvaders-v5"
 OUT = Path(__file__).resolve().parent / "results" / "intrinsic_cost.json"
 
 
-def run_one(algo: str, method: str, steps: int, threads: int, im_set: list[str]) -> dict[str, Any]:
-    import rlstudy
-
-    over = [
+def quiet_overrides(threads: int) -> list[str]:
+    """A timed Atari run: no TensorBoard, no periodic evaluation, no best or replay checkpoints, and
+    a fixed number of torch threads."""
+    return [
         "log.tensorboard=false",
         "train.eval_every=null",
         "checkpoint.save_best=false",
         "checkpoint.save_replay=false",
         f"train.torch_threads={threads}",
     ]
+
+
+def run_one(algo: str, method: str, steps: int, threads: int, im_set: list[str]) -> dict[str, Any]:
+    import rlstudy
+
+    over = quiet_overrides(threads)
     if algo == "dqn":
         over += ["algo.learning_starts=200", "algo.buffer_size=20000"]
     if method != "none":

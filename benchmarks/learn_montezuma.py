@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import rlstudy
+from bench_intrinsic import quiet_overrides
 from rlstudy.io.logging import read_csv
 
 GAME = "ALE/MontezumaRevenge-v5"
@@ -37,13 +38,7 @@ PUBLISHED = (
 
 
 def overrides(algo: str, threads: int, extra: list[str]) -> list[str]:
-    over = [
-        "log.tensorboard=false",
-        "train.eval_every=null",
-        "checkpoint.save_best=false",
-        "checkpoint.save_replay=false",
-        f"train.torch_threads={threads}",
-    ]
+    over = quiet_overrides(threads)
     if algo == "ppo":
         over.append("algo.gamma=0.999")
     return [*over, *extra]

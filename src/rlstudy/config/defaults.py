@@ -150,17 +150,20 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("ddpg", "mujoco"): ZOO_MUJOCO_TD3,
 }
 
-# Pendulum-v1, rlstudy's own recipes (tuned here for wall-clock time to -200; the zoo's cost 3-4x more
-# compute for the same steps): small 64-64 nets, batch 128, 1,000 warm-up steps, one gradient step per env
-# step. TD3 and DDPG keep the zoo's gamma 0.98 and 0.1-torque noise and add 3-step returns; SAC stays
-# 1-step (3-step SAC stalled just under -200 on one seed of three). Steps to -200 (evaluated every 1,000
-# steps, seeds 0/1/2): SAC 5k/4k, TD3 5k/4k/4k, DDPG 3k/3k/6k.
+# Pendulum-v1, rlstudy's own recipes (tuned here for wall-clock time; the zoo's cost 3-4x more compute
+# for the same steps): small 64-64 nets, batch 128, 1,000 warm-up steps, one gradient step per 4 env
+# steps. TD3 and DDPG keep the zoo's gamma 0.98 and 0.1-torque noise and add 3-step returns; SAC stays
+# 1-step (3-step SAC stalled just under -200 on one seed of three). One update per env step (the zoo's
+# ratio) learnt in fewer steps but made the whole 20k-step run 2.5-3x longer (SAC 74 s against Tianshou's
+# 35 s, whose recipe does one update per 10 env steps); one per 4 ends at 20k steps with final
+# 20-episode returns, seeds 0/1/2: SAC -124/-125/-142 (28 s), TD3 -127/-128/-147 (21 s), DDPG
+# -118/-125/-143 (22 s); one per 10 did not learn SAC within 20k (-1039/-817/-878).
 PENDULUM_SMALL: dict[str, Any] = {
     "algo": {
         "lr": 1e-3,
         "batch_size": 128,
         "learning_starts": 1_000,
-        "train_freq": 1,
+        "train_freq": 4,
         "gradient_steps": 1,
         "net": {"hidden": [64, 64], "activation": "relu", "ortho_init": False},
     },
