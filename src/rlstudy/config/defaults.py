@@ -94,9 +94,24 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         "algo": {"n_steps": 1024, "lr": 1e-3, "baseline": True, "normalize_returns": True},
         "train": CLASSIC_EVAL,
     },
+    # zoo dqn.yml Acrobot-v1 (lr 6.3e-4, batch 128, target every 250 steps, final epsilon 0.1 after
+    # 12% of 1e5 steps, 256-256), with one gradient step per 2 env steps (the zoo: one per step). Before,
+    # SB3's Atari-scale lr 1e-4 with target every 1,000 steps: Acrobot-v1 seed 0 ended at -230.6 after
+    # 100k steps (evaluations -140 .. -480), now -79.0 (evaluations -74 .. -82). MountainCar-v0 stays
+    # at -200 either way (epsilon-greedy never reaches the flag there; the zoo's entry is its own recipe).
     ("dqn", "classic"): {
         "env": {"num_envs": 1},
-        "algo": {"lr": 1e-4, "buffer_size": 50_000, "learning_starts": 1_000, "batch_size": 64},
+        "algo": {
+            "lr": 6.3e-4,
+            "buffer_size": 50_000,
+            "learning_starts": 1_000,
+            "batch_size": 128,
+            "target_update_interval": 250,
+            "train_freq": 4,
+            "gradient_steps": 2,
+            "epsilon": {"schedule": "linear", "start": 1.0, "end": 0.1, "decay_steps": 12_000},
+            "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
+        },
         "train": CLASSIC_EVAL,
     },
     # zoo atari: buffer 100k, lr 1e-4, batch 32, learning_starts 100k, target every 1k, train every 4,
