@@ -470,7 +470,7 @@ RESUME = {
             "intrinsic.feature_dim=16",
         ],
     ),
-    "dqn-curiosity": (
+    "dqn-curiosity": (  # trained on every 3rd batch: the count crosses the checkpoint mid-cycle
         "dqn",
         2000,
         1000,
@@ -478,6 +478,7 @@ RESUME = {
             *QUIET,
             "intrinsic.name=curiosity",
             "intrinsic.hidden=[32]",
+            "intrinsic.update_every=3",
             "algo.learning_starts=200",
             "algo.train_freq=16",
             "algo.gradient_steps=4",
