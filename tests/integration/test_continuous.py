@@ -21,7 +21,8 @@ def test_smoke_pendulum_600_steps(algo: str, tmp_path: Path) -> None:
     agent.train(600)
     agent.close()
     rows = read_csv(tmp_path / "run" / "updates.csv")
-    assert len(rows) == 400  # one update per env step after the 200 warm-up steps
+    assert agent.config.algo.train_freq == 4  # type: ignore[union-attr]
+    assert len(rows) == 100  # one update per 4 env steps after the 200 warm-up steps
     assert all(math.isfinite(float(r["loss_critic"])) and math.isfinite(float(r["loss_actor"])) for r in rows)
     assert (tmp_path / "run" / "checkpoints" / "final").exists()
     result = rlstudy.evaluate(tmp_path / "run", episodes=2)

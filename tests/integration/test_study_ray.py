@@ -45,7 +45,7 @@ def test_ray_backend_retries_a_killed_worker(tmp_path) -> None:
         [*cmd, "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     killed = None
-    deadline = time.time() + 120
+    deadline = time.time() + 300  # Ray starts slowly on a loaded 2-core machine
     while killed is None and time.time() < deadline and proc.poll() is None:
         for c in (
             json.loads((out / "cells.json").read_text())["cells"] if (out / "cells.json").exists() else []
