@@ -88,11 +88,13 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         "train": {"total_steps": 1_000_000, "eval_every": 50_000},
     },
     # no zoo entry: ours. One env, 1024-step rollouts (several whole CartPole episodes early on; longer
-    # ones cut by the rollout end are bootstrapped by the baseline), standardised weights, Adam 1e-3
+    # ones cut by the rollout end are bootstrapped by the baseline), standardised weights, Adam 1e-3,
+    # 300k steps (as its CartPole entry): at 100k, 97 updates, Acrobot-v1 never left -500; at 300k it
+    # does at about 120k steps and ends at -81.3 (seed 0, final 20 episodes)
     ("reinforce", "classic"): {
         "env": {"num_envs": 1},
         "algo": {"n_steps": 1024, "lr": 1e-3, "baseline": True, "normalize_returns": True},
-        "train": CLASSIC_EVAL,
+        "train": {**CLASSIC_EVAL, "total_steps": 300_000},
     },
     # zoo dqn.yml Acrobot-v1 (lr 6.3e-4, batch 128, target every 250 steps, final epsilon 0.1 after
     # 12% of 1e5 steps, 256-256), with one gradient step per 2 env steps (the zoo: one per step). Before,
