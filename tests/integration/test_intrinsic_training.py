@@ -97,6 +97,9 @@ def test_every_learner_trains_with_every_method(tmp_path: Path, algo: str, env_i
     assert any(float(e["intrinsic_return"]) != 0.0 for e in episodes)
 
 
+PIXEL_DQN = ["algo.learning_starts=32", "algo.batch_size=8", "algo.buffer_size=500", "algo.train_freq=8"]
+"""A small DQN on frames: early and small batches, a short replay."""
+
 PIXEL = {
     "ppo-rnd": (
         "ppo",
@@ -107,27 +110,13 @@ PIXEL = {
     "dqn-curiosity": (
         "dqn",
         "curiosity",
-        [
-            "algo.learning_starts=32",
-            "algo.batch_size=8",
-            "algo.buffer_size=500",
-            "algo.train_freq=8",
-            "env.num_envs=1",
-        ],
+        [*PIXEL_DQN, "env.num_envs=1"],
         96,
     ),
     "dqn-curiosity-nstep-per": (  # the frame replay's n-step windows, prioritised, with two envs
         "dqn",
         "curiosity",
-        [
-            "algo.learning_starts=32",
-            "algo.batch_size=8",
-            "algo.buffer_size=500",
-            "algo.train_freq=8",
-            "env.num_envs=2",
-            "algo.n_step=3",
-            "algo.prioritized=true",
-        ],
+        [*PIXEL_DQN, "env.num_envs=2", "algo.n_step=3", "algo.prioritized=true"],
         96,
     ),
 }
