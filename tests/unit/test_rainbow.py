@@ -81,7 +81,13 @@ def test_nstep_returns_reach_the_continuous_learners(algo: str, tmp_path) -> Non
         run_dir=tmp_path / "run",
         quiet=True,
         total_steps=50,
-        overrides=["algo.n_step=3", "algo.gamma=0.5", "algo.learning_starts=1000", "train.eval_every=null"],
+        overrides=[
+            "algo.n_step=3",
+            "algo.gamma=0.5",
+            "algo.learning_starts=1000",
+            "train.eval_every=null",
+            "env.num_envs=1",  # the checks below read one env's stream in order
+        ],
     )
     agent.train()
     rb = agent.trainer.replay

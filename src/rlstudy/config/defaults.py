@@ -258,7 +258,11 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 100_000, **CLASSIC_EVAL},
     },
-    ("sac", "Pendulum-v1"): PENDULUM_SMALL,
+    # SAC: the same recipe on 4 envs (train_freq counts steps over all envs, so still one update per 4
+    # env steps): acting costs one batched forward per 4 steps. Seeds 0-2: -200 reached at 16k/14k/20k
+    # steps in 13.6/11.6/17.4 s (1 env: 14k/18k/16k in 15.5/21.7/20.6 s); whole run 21.6 s (1 env: 28 s);
+    # final 20-episode returns -125.5/-125.0/-142.5, at 40k steps -118.3/-121.7/-139.4.
+    ("sac", "Pendulum-v1"): {**PENDULUM_SMALL, "env": {"num_envs": 4}},
     # noise std 0.1 torque = 0.05 of the half-range 2 (as the zoo)
     ("td3", "Pendulum-v1"): PENDULUM_TD3,
     ("ddpg", "Pendulum-v1"): PENDULUM_TD3,
