@@ -51,6 +51,7 @@ def small_algo(algo: str) -> list[str]:
         "algo.train_freq=4",
         "algo.gradient_steps=1",
         "algo.n_step=1",
+        "env.num_envs=1",  # 500 steps end two 200-step Pendulum episodes (SAC's default has 4 envs)
     ]
 
 
@@ -253,7 +254,9 @@ def test_sampled_batch_gets_fresh_combined_rewards() -> None:
         valid=torch.tensor([True, False]),  # env 1 is resetting: no transition, no reward
         all_valid=False,
     )
-    assert stage.observe(step).tolist() == [1.0, 0.0]
+    assert stage.defer(step) == 0  # queued, rewarded at the next train_freq boundary
+    flushed = stage.flush()
+    assert flushed is not None and flushed.tolist() == [[1.0, 0.0]] and stage.flush() is None
     scale = rms_std([1.0])
     batch = Transitions(
         obs=torch.zeros(2, 1),
@@ -554,3 +557,46 @@ def test_killed_and_resumed_with_im_equals_uninterrupted(tmp_path: Path, case: s
         for r in read_csv(cut / "episodes.csv")
     ]
     assert update_rows(tmp_path / "whole") == update_rows(cut)
+
+
+def test_off_policy_run_stopped_between_flushes_writes_each_episode_once(tmp_path: Path) -> None:
+    """Off-policy IM rewards the collected steps in blocks, one per train_freq boundary. A run that
+    stops between two boundaries writes the episodes that ended since the last one (every episode
+    once, with its intrinsic_return), keeps the queued steps in its checkpoint, and, resumed, learns
+    exactly as a run never stopped (guards the queue: without it in the checkpoint, or with the
+    episodes' sums advanced by the early write, the states or rows differ)."""
+    over = [
+        *QUIET,
+        "intrinsic.name=curiosity",
+        "intrinsic.hidden=[32]",
+        "algo.learning_starts=200",
+        "algo.train_freq=64",
+        "algo.gradient_steps=2",
+        "env.num_envs=2",  # an episode of one env ends before the stop, the other's runs on over it
+    ]
+    kw: dict[str, Any] = {"seed": 3, "quiet": True, "total_steps": 1200, "overrides": over}
+    whole = rlstudy.create("dqn", "CartPole-v1", run_dir=tmp_path / "whole", **kw)
+    whole.train()
+    whole.close()
+    cut = rlstudy.create("dqn", "CartPole-v1", run_dir=tmp_path / "cut", **kw)
+    cut.train(632)  # 9 * 64 + 56: 28 vector steps queued; env 0's episode ended in them at 620
+    episodes = cut.episodes
+    cut.close()
+    first = read_csv(tmp_path / "cut" / "episodes.csv")
+    assert [int(r["episode"]) for r in first] == list(range(1, episodes + 1))
+    assert all(r["intrinsic_return"] not in ("", None) for r in first)
+    assert int(first[-1]["global_step"]) > 9 * 64  # written early, from the queue
+    resumed = rlstudy.load(tmp_path / "cut", quiet=True)
+    resumed.train(until=1200)
+    resumed.close()
+    a, b = learned_state(tmp_path / "whole"), learned_state(tmp_path / "cut")
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]) if isinstance(a[k], torch.Tensor) else a[k] == b[k], k
+    rows_a = read_csv(tmp_path / "whole" / "episodes.csv")
+    rows_b = read_csv(tmp_path / "cut" / "episodes.csv")
+    assert [(r["global_step"], r["episode"], r["return"]) for r in rows_a] == [
+        (r["global_step"], r["episode"], r["return"]) for r in rows_b
+    ]
+    for ra, rb in zip(rows_a, rows_b, strict=True):  # early rows read a smaller block: last bits only
+        assert float(ra["intrinsic_return"]) == pytest.approx(float(rb["intrinsic_return"]), rel=1e-5)

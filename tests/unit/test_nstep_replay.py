@@ -286,7 +286,9 @@ def test_combined_nstep_reward_by_hand() -> None:
     step = Step(
         torch.zeros(1, 1), torch.zeros(1), {}, torch.zeros(1), z, z, torch.full((1, 1), 2.0), one, True
     )
-    assert stage.observe(step).tolist() == [2.0]  # the normaliser has seen one intrinsic return, 2
+    stage.defer(step)
+    flushed = stage.flush()
+    assert flushed is not None and flushed.tolist() == [[2.0]]  # the normaliser has seen one return, 2
     # RunningMeanStd from (mean 0, var 1, count 1e-4) updated with one return, 2: its sqrt(var + 1e-8)
     total = 1 + 1e-4
     s = ((1e-4 + 4 * 1e-4 / total) / total + 1e-8) ** 0.5

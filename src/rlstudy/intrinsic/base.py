@@ -26,6 +26,7 @@ from torch import nn
 
 from rlstudy.config.schema import Schedule, Strict, check_schedule
 from rlstudy.nets.cnn import Encoder, NatureCNN, ThesisCNN
+from rlstudy.nets.flat import FlatAdam
 from rlstudy.nets.heads import flat_dim, is_image_space
 from rlstudy.nets.mlp import mlp
 
@@ -316,12 +317,16 @@ class IntrinsicReward(ABC):
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.cfg.max_grad_norm is not None:
-            nn.utils.clip_grad_norm_(params, self.cfg.max_grad_norm)
+            flat = [optimizer.flat] if isinstance(optimizer, FlatAdam) else params  # one tensor, same norm
+            nn.utils.clip_grad_norm_(flat, self.cfg.max_grad_norm, foreach=True)
         optimizer.step()
 
     def adam(self, *modules: nn.Module) -> torch.optim.Adam:
+        """Adam (fused kernel) over the modules' parameters, flattened into one buffer as the learners'
+        (nets/flat.py): a per-parameter Adam step over RND's 2.3M predictor weights cost about a third
+        of its update on a CPU. Build it after the modules are on their device."""
         params = [p for m in modules for p in m.parameters()]
-        return torch.optim.Adam(params, lr=self.cfg.lr, eps=self.cfg.adam_eps)
+        return FlatAdam(params, lr=self.cfg.lr, eps=self.cfg.adam_eps, fused=True)
 
 
 class VectorEncoder(Encoder):

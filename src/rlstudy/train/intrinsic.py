@@ -11,8 +11,13 @@ never knows IM exists (ARCHITECTURE.md, Trainer).
               coef(t) * r_int / scale (returns not cut at episode ends); one module update on the
               rollout (``reward_and_update``: one pass, rewards from the module before it learns);
               then the learner's update.
-  off-policy  at every vector step r_int (N,) of the collected step, for logging (intrinsic_return)
-              and to advance the same normaliser along time; at every sampled batch r_int (B,)
+  off-policy  the collected vector steps are queued (``defer``) and, at every ``train_freq``
+              boundary (before any batch is sampled there), rewarded in one pass of the module
+              (``flush``): r_int (T, N) for logging (intrinsic_return) and to advance the same
+              normaliser along time. The module is the same for the whole block (it learns only from
+              sampled batches, after the flush), so these are the rewards a per-step pass would give,
+              at a fraction of the cost (one forward of T*N rows, not T of N). The queue is part of
+              the checkpoint, so a resumed run flushes the same blocks. At every sampled batch r_int (B,)
               afresh from the module as it is now (never stale), combined with the scale of that
               moment, then one module update on the batch; then the learner's update. With n-step
               returns the replay samples windows (B, n) of 1-step transitions: r_int of every step
@@ -60,6 +65,9 @@ class IntrinsicStage:
         self.module, self.cfg, self.norm = module, cfg, norm
         self.episode_sum = np.zeros(num_envs, dtype=np.float64)
         self.batches = 0  # batches passed through, for ``update_every``
+        self.queue: list[tuple[IMBatch, torch.Tensor]] = []
+        """Off-policy: the collected vector steps (as IM batches of N rows, and their episode ends)
+        not yet rewarded."""
 
     def learns(self) -> bool:
         """Whether the module trains on the batch passing now (every ``update_every``-th, the first
@@ -103,34 +111,66 @@ class IntrinsicStage:
             r.rewards2.copy_(scale_intrinsic(r_int, coef, scale))
         return self._terms(terms, r_int[r.valid], scale)
 
-    def episode_returns(self, r_int: torch.Tensor, ends: list[tuple[int, int]]) -> list[float]:
+    def episode_returns(
+        self, r_int: torch.Tensor, ends: list[tuple[int, int]], commit: bool = True
+    ) -> list[float]:
         """Sums of raw intrinsic reward of the episodes ending at (t, env) in a (T, N) block, in the
-        order given; sums of episodes still running carry over to the next block."""
+        order given; sums of episodes still running carry over to the next block (with ``commit``
+        False nothing carries over: the sums are only read)."""
         values = r_int.double().cpu().numpy()
         by_t: dict[int, list[tuple[int, int]]] = {}
         for k, (t, env) in enumerate(ends):
             by_t.setdefault(t, []).append((k, env))
         out = [0.0] * len(ends)
+        running = self.episode_sum if commit else self.episode_sum.copy()
         start = 0
         for t in sorted(by_t):
-            self.episode_sum += values[start : t + 1].sum(0)
+            running += values[start : t + 1].sum(0)
             start = t + 1
             for k, env in by_t[t]:
-                out[k] = float(self.episode_sum[env])
-                self.episode_sum[env] = 0.0
-        self.episode_sum += values[start:].sum(0)
+                out[k] = float(running[env])
+                running[env] = 0.0
+        running += values[start:].sum(0)
         return out
 
     # --- off-policy ------------------------------------------------------------------------------
-    def observe(self, s: Step) -> torch.Tensor:
-        """Intrinsic reward (N,) of one collected vector step, for logging and the normaliser only
-        (the learner gets the reward computed again when the transition is sampled)."""
+    def defer(self, s: Step) -> int:
+        """Queue one collected vector step for ``flush``; returns its row in the block."""
         batch = IMBatch(s.obs, s.actions, s.next_obs, s.raw_obs, s.raw_next_obs, s.valid)
-        r_int = self.module.reward(batch)
+        self.queue.append((batch, s.terminated | s.truncated))
+        return len(self.queue) - 1
+
+    def _block(self) -> IMBatch:
+        """The queued steps as one (T, N) batch."""
+        steps = [b for b, _ in self.queue]
+
+        def stack(name: str) -> torch.Tensor | None:
+            xs = [getattr(b, name) for b in steps]
+            return None if xs[0] is None else torch.stack(xs)
+
+        obs, actions, nxt = stack("obs"), stack("actions"), stack("next_obs")
+        assert obs is not None and actions is not None and nxt is not None
+        return IMBatch(obs, actions, nxt, stack("raw_obs"), stack("raw_next_obs"), stack("valid"))
+
+    def flush(self) -> torch.Tensor | None:
+        """Intrinsic reward (T, N) of the queued steps, for logging and the normaliser only (the
+        learner gets the reward computed again when a transition is sampled); the normaliser is
+        advanced along time over them and the queue emptied. None when nothing is queued."""
+        if not self.queue:
+            return None
+        block = self._block()
+        r_int = self.module.reward(block)
         if self.norm is not None:
-            done = (s.terminated | s.truncated)[None]
-            self.norm.update(r_int[None], done, s.valid[None])
+            done = torch.stack([d for _, d in self.queue])
+            assert block.valid is not None
+            self.norm.update(r_int, done, block.valid)
+        self.queue.clear()
         return r_int
+
+    def peek(self) -> torch.Tensor | None:
+        """The rewards ``flush`` would give now, (T, N), with nothing changed (for the episodes a run
+        ends with: their rows are written before the queue is flushed)."""
+        return self.module.reward(self._block()) if self.queue else None
 
     def sampled(
         self,
@@ -190,9 +230,32 @@ class IntrinsicStage:
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        """The trainer's part (episode sums in flight); the module and normaliser belong to the Agent."""
-        return {"episode_sum": self.episode_sum.tolist(), "batches": self.batches}
+        """The trainer's part (episode sums in flight, the batch count, the queued steps); the module
+        and normaliser belong to the Agent."""
+        queue = None
+        if self.queue:
+            block = self._block()
+            queue = {
+                "obs": block.obs.clone(), "actions": block.actions.clone(), "next_obs": block.next_obs.clone(),
+                "raw_obs": None if block.raw_obs is None else block.raw_obs.clone(),
+                "raw_next_obs": None if block.raw_next_obs is None else block.raw_next_obs.clone(),
+                "valid": None if block.valid is None else block.valid.clone(),
+                "done": torch.stack([d for _, d in self.queue]).clone(),
+            }  # fmt: skip
+        return {"episode_sum": self.episode_sum.tolist(), "batches": self.batches, "queue": queue}
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
         self.episode_sum = np.asarray(s["episode_sum"], dtype=np.float64).copy()
         self.batches = int(s.get("batches", 0))  # checkpoints before update_every trained on every batch
+        self.queue = []
+        q = s.get("queue")  # checkpoints before the queue rewarded every step as it came
+        if q is not None:
+            for t in range(q["obs"].shape[0]):
+
+                def row(name: str, t: int = t) -> torch.Tensor | None:
+                    return None if q[name] is None else q[name][t].to(self.module.device)
+
+                obs, actions, nxt, valid = row("obs"), row("actions"), row("next_obs"), row("valid")
+                assert obs is not None and actions is not None and nxt is not None
+                batch = IMBatch(obs, actions, nxt, row("raw_obs"), row("raw_next_obs"), valid)
+                self.queue.append((batch, q["done"][t].to(self.module.device)))

@@ -114,8 +114,9 @@ class Callback:
 
     def on_step(self, trainer: Trainer, step: Step) -> None:
         """After each vector step has been counted (``trainer.progress``, and the learner told) and
-        its finished episodes logged (on-policy with IM: queued until the rollout's intrinsic rewards
-        are known), before any update it leads to; ``step`` is what the collector returned."""
+        its finished episodes logged (with IM: queued until the intrinsic rewards of their rollout,
+        or off-policy of their train_freq block, are known), before any update it leads to; ``step``
+        is what the collector returned (its ``episodes`` hold every episode it ended)."""
 
     def on_checkpoint(self, trainer: Trainer, tag: str, path: Path) -> None:
         """After the trainer wrote a checkpoint while it runs: ``step_N`` (periodic) or ``best``.
@@ -174,9 +175,10 @@ class Trainer:
         if intrinsic is not None:
             self.im = IntrinsicStage(intrinsic, cfg.intrinsic, intrinsic_norm, envs.num_envs)
             extra = (*extra, "intrinsic_return")
-        self.pending: list[tuple[int, int, dict[str, Any]]] = []
-        """On-policy with IM: (t, env, row) of episodes that ended in this rollout, written once the
-        rollout's intrinsic rewards (and so their intrinsic_return) are known."""
+        self.pending: list[tuple[int, int, dict[str, Any], bool]] = []
+        """With IM: (t, env, row, written) of episodes that ended at row t of the rollout (on-policy) or
+        of the intrinsic stage's queue (off-policy), written once those intrinsic rewards (and so
+        their intrinsic_return) are known; ``written``: already written when a run stopped."""
         self.logger = RunLogger(run_dir, cfg.log.tensorboard, purge_step=purge, episode_extra=extra)
         self.recent: deque[float] = deque(maxlen=cfg.log.return_window)
         space = envs.single_observation_space
@@ -254,6 +256,7 @@ class Trainer:
             "recent": list(self.recent),
             "action_counts": self.action_counts.clone(),
             "intrinsic": None if self.im is None else self.im.state_dict(),
+            "pending": [list(p) for p in self.pending],
         }
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -282,6 +285,9 @@ class Trainer:
                 self.action_counts.copy_(state["action_counts"])
             if state.get("intrinsic") is not None and self.im is not None:
                 self.im.load_state_dict(state["intrinsic"])
+            self.pending = [
+                (int(t), int(env), dict(row), bool(w)) for t, env, row, w in state.get("pending", [])
+            ]
         set_rng_state(resume["rng"])
 
     # --- the loop ------------------------------------------------------------------------------
@@ -313,6 +319,7 @@ class Trainer:
                         self._flushed = time.perf_counter()
                 display.show(p.global_step, self.recent_mean(), force=True)
         finally:
+            self.write_pending_early()
             self.bank_time()
             self.running = False
             self.callbacks = ()
@@ -382,13 +389,37 @@ class Trainer:
             r.rewards.copy_(r.extrinsic)
         else:
             im_terms = self.im.rollout(r, self.progress_remaining())
-            ends = [(t, env) for t, env, _ in self.pending]
-            for (_, _, row), ret in zip(
-                self.pending, self.im.episode_returns(r.intrinsic, ends), strict=True
-            ):
-                self.logger.episode({**row, "intrinsic_return": ret})
-            self.pending.clear()
+            self.write_pending(r.intrinsic)
         self.log_update({**self.algo.update(r), **im_terms})
+
+    def write_pending(self, r_int: torch.Tensor | None) -> None:
+        """Write the pending episodes' rows with their intrinsic_return from ``r_int`` (T, N), the
+        intrinsic rewards of the block they ended in (those written early are skipped)."""
+        if self.im is None or r_int is None:
+            return
+        ends = [(t, env) for t, env, _, _ in self.pending]
+        for (_, _, row, written), ret in zip(self.pending, self.im.episode_returns(r_int, ends), strict=True):
+            if not written:
+                self.logger.episode({**row, "intrinsic_return": ret})
+        self.pending.clear()
+
+    def write_pending_early(self) -> bool:
+        """Off-policy with IM, at a checkpoint or when a run stops between two flushes: write the rows
+        of the episodes that ended since the last flush, their intrinsic_return read from the queue
+        as it would be flushed now; the queue stays, so a resumed run flushes the same blocks as one
+        never stopped (only these rows' logged values may differ in the last bits from an
+        uninterrupted run's, which reads them from a larger block). Whether any row was written."""
+        if self.im is None or self.algo.on_policy or not any(not w for *_, w in self.pending):
+            return False
+        r_int = self.im.peek()
+        assert r_int is not None
+        ends = [(t, env) for t, env, _, _ in self.pending]
+        returns = self.im.episode_returns(r_int, ends, commit=False)
+        for k, ((t, env, row, written), ret) in enumerate(zip(self.pending, returns, strict=True)):
+            if not written:
+                self.logger.episode({**row, "intrinsic_return": ret})
+                self.pending[k] = (t, env, row, True)
+        return True
 
     def off_policy_step(self) -> None:
         progress, cfg = self.progress, self.off_cfg
@@ -396,19 +427,21 @@ class Trainer:
         policy = self.random_policy if warm else self.algo.act
         before = progress.global_step
         s = self.collector.step(policy)
-        r_int = None if self.im is None else self.im.observe(s)
+        t = None if self.im is None else self.im.defer(s)
         # the replay stores values before the running normalisers; sampling normalises them with the
         # statistics of the moment (``normalized``), so old entries never carry old statistics
         obs, nxt, rew = s.raw_obs, s.raw_next_obs, s.raw_rewards
         assert obs is not None and nxt is not None and rew is not None and s.env_done is not None
         valid = None if s.all_valid else s.valid
         self.replay.add(obs, s.actions, rew, nxt, s.terminated, s.truncated, valid, s.env_done)
-        self.count(s, intrinsic=r_int)
+        self.count(s, t=t)
         if self.action_counts.numel():
             acts = s.actions if s.all_valid else s.actions[s.valid]
             self.action_counts += torch.bincount(acts.long(), minlength=self.action_counts.numel())
         # train_freq counts steps over all envs: N envs may cross several boundaries in one vector step
         crossed = progress.global_step // cfg.train_freq - before // cfg.train_freq
+        if crossed and self.im is not None:  # the steps since the last boundary, rewarded in one pass
+            self.write_pending(self.im.flush())
         if crossed and progress.global_step > cfg.learning_starts:
             n_updates = crossed * cfg.gradient_steps
             sums: dict[str, float] = {}
@@ -470,24 +503,23 @@ class Trainer:
 
     def checkpoint(self, tag: str) -> None:
         """Write checkpoint ``tag`` through the Agent's ``save`` (time banked first, so it holds the
-        training seconds so far), then call the ``on_checkpoint`` hooks."""
+        training seconds so far), then call the ``on_checkpoint`` hooks. Episodes still waiting for
+        their intrinsic rewards are written first (``write_pending_early``), so a resumed run never
+        writes a row twice."""
+        if self.write_pending_early():
+            self.logger.flush()
         self.bank_time()
         path = self.save(tag)
         for cb in self.callbacks:
             cb.on_checkpoint(self, tag, path)
 
-    def count(self, s: Step, t: int | None = None, intrinsic: torch.Tensor | None = None) -> None:
-        """Advance the counters over one vector step and log the episodes it ended. With IM, an
-        episode's intrinsic_return comes from ``intrinsic`` (N,) (off-policy: this step's rewards),
-        or, on-policy (``t`` = the step's row in the rollout), once the rollout's are known."""
+    def count(self, s: Step, t: int | None = None) -> None:
+        """Advance the counters over one vector step and log the episodes it ended. With IM (``t``:
+        the step's row in the rollout, or in the intrinsic stage's queue) an episode's row waits in
+        ``pending`` until the block's intrinsic rewards, and so its intrinsic_return, are known."""
         p = self.progress
         p.global_step += self.collector.n
-        sums = None
-        if self.im is not None and intrinsic is not None and s.episodes:
-            sums = self.im.episode_returns(intrinsic[None], [(0, ep.env) for ep in s.episodes])
-        elif self.im is not None and intrinsic is not None:
-            self.im.episode_returns(intrinsic[None], [])
-        for k, ep in enumerate(s.episodes):
+        for ep in s.episodes:
             p.episodes += 1
             self.recent.append(ep.ret)
             row = {
@@ -499,10 +531,8 @@ class Trainer:
                 "length": ep.length,
                 **({"rooms": ep.rooms} if ep.rooms is not None else {}),
             }
-            if sums is not None:
-                row["intrinsic_return"] = sums[k]
             if self.im is not None and t is not None:
-                self.pending.append((t, ep.env, row))
+                self.pending.append((t, ep.env, row, False))
             else:
                 self.logger.episode(row)
         self.algo.set_progress(p.global_step, p.episodes, self.cfg.train.total_steps)
