@@ -39,12 +39,61 @@ def flatten_parameters(params: Iterable[nn.Parameter]) -> nn.Parameter:
 
 class FlatAdam(torch.optim.Adam):
     """torch's Adam over one flattened parameter; ``zero_grad`` always zeroes in place (setting the
-    flat gradient to None would detach it from the views the modules accumulate into)."""
+    flat gradient to None would detach it from the views the modules accumulate into).
+
+    With the fused kernel and plain Adam options, every step after the first calls that kernel
+    directly: the same two operations torch's ``Adam.step`` ends in (step count + 1, then
+    ``torch._fused_adam_`` with the group's lr, betas and eps), so the result is bit-for-bit torch's
+    (tests/unit/test_flat_params.py), without the ~40 us of bookkeeping around them (measured here:
+    82 against 41 us per step on a 67k-parameter net), which a small network's update pays every time.
+    The first step, and any other option, goes through torch's own ``step``, which builds the state."""
 
     def __init__(self, params: Iterable[nn.Parameter], lr: float, eps: float, **kwargs: object) -> None:
         self.flat = flatten_parameters(params)
         super().__init__([self.flat], lr=lr, eps=eps, **kwargs)  # type: ignore[arg-type]
+        group = self.param_groups[0]
+        self._lean = bool(group["fused"]) and not (
+            group["amsgrad"]
+            or group["maximize"]
+            or group["capturable"]
+            or group["differentiable"]
+            or group["weight_decay"] != 0
+            or group.get("decoupled_weight_decay", False)
+        )
 
     def zero_grad(self, set_to_none: bool = True) -> None:
         assert self.flat.grad is not None
         self.flat.grad.zero_()
+
+    @torch.no_grad()
+    def step(self, closure=None):  # type: ignore[no-untyped-def,override]
+        state = self.state.get(self.flat)
+        if (
+            closure is not None
+            or not self._lean
+            or not state
+            or isinstance(self.param_groups[0]["lr"], torch.Tensor)
+        ):
+            return super().step(closure)
+        group = self.param_groups[0]
+        beta1, beta2 = group["betas"]
+        step_t = state["step"]
+        step_t.add_(1)
+        torch._fused_adam_(
+            [self.flat],
+            [self.flat.grad],
+            [state["exp_avg"]],
+            [state["exp_avg_sq"]],
+            [],
+            [step_t],
+            amsgrad=False,
+            lr=group["lr"],
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=0.0,
+            eps=group["eps"],
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
+        return None
