@@ -1,0 +1,159 @@
+"""Exploration benchmark (not in CI): the largest bsuite Deep Sea size N (``rlstudy/DeepSea-v0`` with
+``env.kwargs.size=N``) each discrete-action learner solves within 200,000 environment steps, with no
+intrinsic motivation and with RND, curiosity (ICM) and empowerment; seed 0.
+
+"Solves" means one training episode with return > 0.5 (the only positive reward, 1, needs N right
+moves in a row; each costs 0.01 / N), the same criterion as tests/learning/test_exploration.py; a run
+stops at that episode. Sizes are tried from the smallest up, and a learner x method stops at its first
+failure (a size it does not solve within the budget), so its figure is the largest size below that.
+
+Settings: DQN as the learning check (DQN_DEEPSEA, with RND and ICM at coef 10); every other learner
+with its classic-control family defaults (PPO and A2C 8 envs, REINFORCE 1 env, discrete SAC 1 env);
+each method with its own defaults. Every finished run is appended to
+``benchmarks/results/deepsea/runs.jsonl`` and skipped when met again, so the grid can be spread over
+sessions; ``--report`` prints the table from it.
+
+Usage: python benchmarks/learn_deepsea.py [--algos dqn ppo a2c reinforce sac_discrete]
+           [--methods none rnd curiosity empowerment] [--sizes 8 10 12 14 16 20 24 30 40]
+           [--steps 200000] [--seed 0]
+       python benchmarks/learn_deepsea.py --report
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import rlstudy
+from rlstudy.train.collect import Step
+from rlstudy.train.loop import Callback, Trainer
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "learning"))
+from test_exploration import DQN_DEEPSEA, DQN_IM, QUIET  # noqa: E402  (the learning check's settings)
+
+RESULTS = Path(__file__).resolve().parent / "results" / "deepsea"
+ALGOS = ("dqn", "ppo", "a2c", "reinforce", "sac_discrete")
+METHODS = ("none", "rnd", "curiosity", "empowerment")
+SIZES = (8, 10, 12, 14, 16, 20, 24, 30, 40)
+STEPS = 200_000
+
+
+class StopAtReward(Callback):
+    """Stops the run after the first training episode with return > 0.5; remembers its step."""
+
+    def __init__(self) -> None:
+        self.step: int | None = None
+
+    def on_step(self, trainer: Trainer, step: Step) -> None:
+        if self.step is None and any(ep.ret > 0.5 for ep in step.episodes):
+            self.step = trainer.progress.global_step
+            trainer.request_stop()
+
+
+def overrides(algo: str, method: str) -> list[str]:
+    over = [*QUIET, "checkpoint.save_best=false"]
+    if algo == "dqn":
+        over += [*DQN_DEEPSEA, *DQN_IM.get(method, [])]
+    return over
+
+
+def run_one(algo: str, method: str, size: int, steps: int, seed: int) -> dict[str, Any]:
+    stop = StopAtReward()
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        agent = rlstudy.create(
+            algo,
+            "rlstudy/DeepSea-v0",
+            seed=seed,
+            run_dir=Path(tmp) / "run",
+            quiet=True,
+            total_steps=steps,
+            intrinsic=None if method == "none" else method,
+            overrides=[*overrides(algo, method), f"env.kwargs.size={size}"],
+        )
+        agent.train(callbacks=[stop])
+        out = {
+            "algo": algo,
+            "method": method,
+            "size": size,
+            "seed": seed,
+            "budget": steps,
+            "solved": stop.step is not None,
+            "first_reward_step": stop.step,
+            "steps_run": agent.global_step,
+            "episodes": agent.episodes,
+            "wall_s": round(time.perf_counter() - t0, 1),
+        }
+        agent.close()
+    return out
+
+
+def load_runs() -> list[dict[str, Any]]:
+    f = RESULTS / "runs.jsonl"
+    return [json.loads(line) for line in f.read_text().splitlines()] if f.exists() else []
+
+
+def report(runs: list[dict[str, Any]], steps: int) -> str:
+    """Markdown: per learner x method, the largest size solved, the first failure, and the steps."""
+    lines = [
+        "| learner | method | largest N solved | first N not solved | steps to the first reward per N solved |",
+        "|---|---|---:|---:|---|",
+    ]
+    for algo in ALGOS:
+        for method in METHODS:
+            rs = sorted(
+                (r for r in runs if r["algo"] == algo and r["method"] == method and r["budget"] == steps),
+                key=lambda r: r["size"],
+            )
+            if not rs:
+                continue
+            solved = [r for r in rs if r["solved"]]
+            failed = [r for r in rs if not r["solved"]]
+            best = max((r["size"] for r in solved), default=None)
+            first_fail = min((r["size"] for r in failed), default=None)
+            found = ", ".join(f"{r['size']}: {r['first_reward_step']:,}" for r in solved) or "-"
+            lines.append(
+                f"| {algo} | {method} | {best if best is not None else 'none'} | "
+                f"{first_fail if first_fail is not None else '(not reached yet)'} | {found} |"
+            )
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--algos", nargs="+", default=list(ALGOS))
+    ap.add_argument("--methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
+    ap.add_argument("--steps", type=int, default=STEPS)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--report", action="store_true")
+    args = ap.parse_args()
+    if args.report:
+        print(report(load_runs(), args.steps))
+        return 0
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    done = {(r["algo"], r["method"], r["size"], r["seed"], r["budget"]): r for r in load_runs()}
+    for algo in args.algos:
+        for method in args.methods:
+            for size in sorted(args.sizes):
+                key = (algo, method, size, args.seed, args.steps)
+                r = done.get(key)
+                if r is None:
+                    print(f"{algo} + {method}, N={size} ...", file=sys.stderr, flush=True)
+                    r = run_one(algo, method, size, args.steps, args.seed)
+                    with (RESULTS / "runs.jsonl").open("a") as f:
+                        f.write(json.dumps(r) + "\n")
+                    print(f"    {r}", file=sys.stderr, flush=True)
+                if not r["solved"]:
+                    break  # larger sizes are harder: the first failure ends this learner x method
+    print(report(load_runs(), args.steps))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
