@@ -135,11 +135,14 @@ def main(argv: list[str] | None = None) -> int:
         algo, env_id = pair.split(":")
         mine = [r for r in rows if r["algo"] == algo and r["env"] == env_id]
         need = len(mine) if algo == "dqn" else (2 * len(mine) + 2) // 3
-        hits = sum(r["final_return"] >= THRESHOLDS[env_id] for r in mine)
         finals = ", ".join(f"{r['final_return']:g}" for r in mine)
+        solved = "no threshold"  # a task without one here (e.g. Acrobot-v1): final returns only
+        if env_id in THRESHOLDS:
+            hits = sum(r["final_return"] >= THRESHOLDS[env_id] for r in mine)
+            solved = f"{hits}/{len(mine)} (need {need})"
         print(
             f"| {algo} | {env_id} | {mine[0]['steps']:,} | {statistics.median(r['wall_s'] for r in mine):.0f} "
-            f"| {max(r['eval_share'] for r in mine):.0%} | {finals} | {hits}/{len(mine)} (need {need}) |"
+            f"| {max(r['eval_share'] for r in mine):.0%} | {finals} | {solved} |"
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"cpus": os.cpu_count(), "scale": args.budget_scale, "overrides": args.overrides}

@@ -74,10 +74,14 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 1_000_000, "eval_every": 50_000},
     },
-    # SB3 A2C defaults (n_steps 5, lr 7e-4, RMSprop alpha 0.99 eps 1e-5, gae_lambda 1, vf 0.5, clip 0.5);
-    # zoo a2c.yml runs its classic-control envs with 8-16 envs and ent_coef 0
+    # SB3 A2C defaults (n_steps 5, lr 7e-4, RMSprop alpha 0.99 eps 1e-5, gae_lambda 1, vf 0.5, clip 0.5)
+    # with zoo a2c.yml's classic-control setting (Acrobot-v1, MountainCar-v0: 16 envs, normalised obs
+    # and rewards, ent_coef 0). Before, 8 envs without normalisation: Acrobot-v1 seed 0 learnt -84 and
+    # drifted to -229.8 at 100k steps; now -84.2 / -81.4 / -81.0 (seeds 0-2), MountainCar-v0 -131.8 /
+    # -126.7 / -128.4 (before -200, seed 0). Pendulum-v1 is learnt by neither in 100k (-1670 before,
+    # seed 0; -1408 now, seed 2): the zoo's A2C Pendulum recipe needs gSDE and 1M steps.
     ("a2c", "classic"): {
-        "env": {"num_envs": 8},
+        "env": {"num_envs": 16, "normalize_obs": True, "normalize_reward": True},
         "algo": {"n_steps": 5, "lr": 7e-4, "optimizer": "rmsprop", "gae_lambda": 1.0, "ent_coef": 0.0},
         "train": CLASSIC_EVAL,
     },
@@ -232,7 +236,7 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     },
     # zoo a2c.yml CartPole-v1 (n_envs 8, ent_coef 0, 5e5 steps; the rest SB3's defaults)
     ("a2c", "CartPole-v1"): {
-        "env": {"num_envs": 8},
+        "env": {"num_envs": 8, "normalize_obs": False, "normalize_reward": False},
         "algo": {"ent_coef": 0.0},
         "train": {"total_steps": 500_000, **CLASSIC_EVAL},
     },
