@@ -318,8 +318,8 @@ class Trainer:
                         self.logger.flush()
                         self._flushed = time.perf_counter()
                 display.show(p.global_step, self.recent_mean(), force=True)
+            self.write_pending_early()  # not after an error: the module may be what failed
         finally:
-            self.write_pending_early()
             self.bank_time()
             self.running = False
             self.callbacks = ()
