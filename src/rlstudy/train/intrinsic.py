@@ -135,8 +135,15 @@ class IntrinsicStage:
 
     # --- off-policy ------------------------------------------------------------------------------
     def defer(self, s: Step) -> int:
-        """Queue one collected vector step for ``flush``; returns its row in the block."""
-        batch = IMBatch(s.obs, s.actions, s.next_obs, s.raw_obs, s.raw_next_obs, s.valid)
+        """Queue one collected vector step for ``flush``; returns its row in the block. The tensors are
+        copied: on a CPU an observation may share memory with an env's own buffer, which a vector env
+        is free to reuse on a later step."""
+
+        def own(x: torch.Tensor | None) -> torch.Tensor | None:
+            return None if x is None else x.clone()
+
+        obs, actions, nxt = s.obs.clone(), s.actions.clone(), s.next_obs.clone()
+        batch = IMBatch(obs, actions, nxt, own(s.raw_obs), own(s.raw_next_obs), s.valid.clone())
         self.queue.append((batch, s.terminated | s.truncated))
         return len(self.queue) - 1
 
