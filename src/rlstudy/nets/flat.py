@@ -77,11 +77,13 @@ class FlatAdam(torch.optim.Adam):
             return super().step(closure)
         group = self.param_groups[0]
         beta1, beta2 = group["betas"]
+        grad = self.flat.grad
+        assert grad is not None  # preallocated, zeroed in place, never None
         step_t = state["step"]
         step_t.add_(1)
         torch._fused_adam_(
             [self.flat],
-            [self.flat.grad],
+            [grad],
             [state["exp_avg"]],
             [state["exp_avg_sq"]],
             [],
