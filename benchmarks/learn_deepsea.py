@@ -77,6 +77,11 @@ def run_one(algo: str, method: str, size: int, steps: int, seed: int) -> dict[st
             overrides=[*overrides(algo, method), f"env.kwargs.size={size}"],
         )
         agent.train(callbacks=[stop])
+        if stop.step is None and agent.global_step < steps:  # a signal stopped it: no result
+            agent.close()
+            raise SystemExit(
+                f"{algo} + {method}, N={size}: stopped at step {agent.global_step}, not recorded"
+            )
         out = {
             "algo": algo,
             "method": method,
