@@ -31,7 +31,7 @@ Intrinsic rewards are computed before the module learns from the batch they belo
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -50,6 +50,9 @@ from rlstudy.intrinsic import (
 from rlstudy.intrinsic.base import IntrinsicMethodConfig
 from rlstudy.train.collect import Step
 
+QUEUED = ("obs", "actions", "next_obs", "raw_obs", "raw_next_obs", "valid")
+"""The fields of a collected Step the off-policy queue keeps (those of an IMBatch)."""
+
 
 class IntrinsicStage:
     """An IM module, its optional return normaliser and the per-env sums of intrinsic reward over
@@ -65,9 +68,9 @@ class IntrinsicStage:
         self.module, self.cfg, self.norm = module, cfg, norm
         self.episode_sum = np.zeros(num_envs, dtype=np.float64)
         self.batches = 0  # batches passed through, for ``update_every``
-        self.queue: list[tuple[IMBatch, torch.Tensor]] = []
-        """Off-policy: the collected vector steps (as IM batches of N rows, and their episode ends)
-        not yet rewarded."""
+        self.queue: list[dict[str, torch.Tensor | None]] = []
+        """Off-policy: the collected vector steps not yet rewarded, each the fields QUEUED and its
+        episode ends ``done`` (N, ...)."""
 
     def learns(self) -> bool:
         """Whether the module trains on the batch passing now (every ``update_every``-th, the first
@@ -138,26 +141,22 @@ class IntrinsicStage:
         """Queue one collected vector step for ``flush``; returns its row in the block. The tensors are
         copied: on a CPU an observation may share memory with an env's own buffer, which a vector env
         is free to reuse on a later step."""
-
-        def own(x: torch.Tensor | None) -> torch.Tensor | None:
-            return None if x is None else x.clone()
-
-        obs, actions, nxt = s.obs.clone(), s.actions.clone(), s.next_obs.clone()
-        batch = IMBatch(obs, actions, nxt, own(s.raw_obs), own(s.raw_next_obs), s.valid.clone())
-        self.queue.append((batch, s.terminated | s.truncated))
+        step = {k: getattr(s, k) for k in QUEUED}
+        step["done"] = s.terminated | s.truncated
+        self.queue.append({k: None if x is None else x.clone() for k, x in step.items()})
         return len(self.queue) - 1
 
-    def _block(self) -> IMBatch:
-        """The queued steps as one (T, N) batch."""
-        steps = [b for b, _ in self.queue]
+    def _stacked(self) -> dict[str, torch.Tensor | None]:
+        """The queued steps, each field stacked to (T, N, ...) (None where the steps have none)."""
+        out: dict[str, torch.Tensor | None] = {}
+        for k, first in self.queue[0].items():
+            out[k] = None if first is None else torch.stack([cast(torch.Tensor, q[k]) for q in self.queue])
+        return out
 
-        def stack(name: str) -> torch.Tensor | None:
-            xs = [getattr(b, name) for b in steps]
-            return None if xs[0] is None else torch.stack(xs)
-
-        obs, actions, nxt = stack("obs"), stack("actions"), stack("next_obs")
-        assert obs is not None and actions is not None and nxt is not None
-        return IMBatch(obs, actions, nxt, stack("raw_obs"), stack("raw_next_obs"), stack("valid"))
+    def _block(self) -> tuple[IMBatch, torch.Tensor]:
+        """The queued steps as one (T, N) batch, and their episode ends (T, N)."""
+        x = self._stacked()
+        return IMBatch(**{k: x[k] for k in QUEUED}), cast(torch.Tensor, x["done"])  # type: ignore[arg-type]
 
     def flush(self) -> torch.Tensor | None:
         """Intrinsic reward (T, N) of the queued steps, for logging and the normaliser only (the
@@ -165,10 +164,9 @@ class IntrinsicStage:
         advanced along time over them and the queue emptied. None when nothing is queued."""
         if not self.queue:
             return None
-        block = self._block()
+        block, done = self._block()
         r_int = self.module.reward(block)
         if self.norm is not None:
-            done = torch.stack([d for _, d in self.queue])
             assert block.valid is not None
             self.norm.update(r_int, done, block.valid)
         self.queue.clear()
@@ -177,7 +175,7 @@ class IntrinsicStage:
     def peek(self) -> torch.Tensor | None:
         """The rewards ``flush`` would give now, (T, N), with nothing changed (for the episodes a run
         ends with: their rows are written before the queue is flushed)."""
-        return self.module.reward(self._block()) if self.queue else None
+        return self.module.reward(self._block()[0]) if self.queue else None
 
     def sampled(
         self,
@@ -239,30 +237,16 @@ class IntrinsicStage:
     def state_dict(self) -> dict[str, Any]:
         """The trainer's part (episode sums in flight, the batch count, the queued steps); the module
         and normaliser belong to the Agent."""
-        queue = None
-        if self.queue:
-            block = self._block()
-            queue = {
-                "obs": block.obs.clone(), "actions": block.actions.clone(), "next_obs": block.next_obs.clone(),
-                "raw_obs": None if block.raw_obs is None else block.raw_obs.clone(),
-                "raw_next_obs": None if block.raw_next_obs is None else block.raw_next_obs.clone(),
-                "valid": None if block.valid is None else block.valid.clone(),
-                "done": torch.stack([d for _, d in self.queue]).clone(),
-            }  # fmt: skip
+        queue = self._stacked() if self.queue else None  # new tensors: later steps do not change it
         return {"episode_sum": self.episode_sum.tolist(), "batches": self.batches, "queue": queue}
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
         self.episode_sum = np.asarray(s["episode_sum"], dtype=np.float64).copy()
         self.batches = int(s.get("batches", 0))  # checkpoints before update_every trained on every batch
-        self.queue = []
         q = s.get("queue")  # checkpoints before the queue rewarded every step as it came
+        self.queue = []
         if q is not None:
             for t in range(q["obs"].shape[0]):
-
-                def row(name: str, t: int = t) -> torch.Tensor | None:
-                    return None if q[name] is None else q[name][t].to(self.module.device)
-
-                obs, actions, nxt, valid = row("obs"), row("actions"), row("next_obs"), row("valid")
-                assert obs is not None and actions is not None and nxt is not None
-                batch = IMBatch(obs, actions, nxt, row("raw_obs"), row("raw_next_obs"), valid)
-                self.queue.append((batch, q["done"][t].to(self.module.device)))
+                self.queue.append(
+                    {k: None if x is None else x[t].to(self.module.device) for k, x in q.items()}
+                )

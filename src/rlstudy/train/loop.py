@@ -392,16 +392,21 @@ class Trainer:
             self.write_pending(r.intrinsic)
         self.log_update({**self.algo.update(r), **im_terms})
 
-    def write_pending(self, r_int: torch.Tensor | None) -> None:
+    def write_pending(self, r_int: torch.Tensor | None, early: bool = False) -> None:
         """Write the pending episodes' rows with their intrinsic_return from ``r_int`` (T, N), the
-        intrinsic rewards of the block they ended in (those written early are skipped)."""
+        intrinsic rewards of the block they ended in, and clear them (rows written early are skipped).
+        ``early``: the block is not complete (``write_pending_early``): the episode sums are only
+        read, and the rows stay pending, marked written."""
         if self.im is None or r_int is None:
             return
         ends = [(t, env) for t, env, _, _ in self.pending]
-        for (_, _, row, written), ret in zip(self.pending, self.im.episode_returns(r_int, ends), strict=True):
+        returns = self.im.episode_returns(r_int, ends, commit=not early)
+        for k, ((t, env, row, written), ret) in enumerate(zip(self.pending, returns, strict=True)):
             if not written:
                 self.logger.episode({**row, "intrinsic_return": ret})
-        self.pending.clear()
+                self.pending[k] = (t, env, row, True)
+        if not early:
+            self.pending.clear()
 
     def write_pending_early(self) -> bool:
         """Off-policy with IM, at a checkpoint or when a run stops between two flushes: write the rows
@@ -411,14 +416,7 @@ class Trainer:
         uninterrupted run's, which reads them from a larger block). Whether any row was written."""
         if self.im is None or self.algo.on_policy or not any(not w for *_, w in self.pending):
             return False
-        r_int = self.im.peek()
-        assert r_int is not None
-        ends = [(t, env) for t, env, _, _ in self.pending]
-        returns = self.im.episode_returns(r_int, ends, commit=False)
-        for k, ((t, env, row, written), ret) in enumerate(zip(self.pending, returns, strict=True)):
-            if not written:
-                self.logger.episode({**row, "intrinsic_return": ret})
-                self.pending[k] = (t, env, row, True)
+        self.write_pending(self.im.peek(), early=True)
         return True
 
     def off_policy_step(self) -> None:
