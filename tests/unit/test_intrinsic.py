@@ -468,3 +468,60 @@ def test_parse_intrinsic_refuses_with_a_hint(data: dict, needle: str) -> None:
         parse_intrinsic(data)
     assert needle in str(err.value)
     assert "\n" not in str(err.value)
+
+
+def trajectory(act_space: gym.Space, t: int, n: int, end: tuple[int, int]) -> IMBatch:
+    """A (t, n) block along time: step k's next observation is step k + 1's observation, except at the
+    episode end ``end`` = (step, env), after which the env starts from a fresh observation."""
+    g = torch.Generator().manual_seed(3)
+    states = torch.randn(t + 1, n, 6, generator=g)
+    obs, nxt = states[:-1].clone(), states[1:].clone()
+    obs[end[0] + 1, end[1]] = torch.randn(6, generator=g)  # the reset observation: not the final one
+    if isinstance(act_space, gym.spaces.Discrete):
+        a = torch.randint(0, int(act_space.n), (t, n), generator=g)
+    else:
+        a = torch.rand(t, n, 2, generator=g) * 4.0 - 2.0
+    return IMBatch(obs, a, nxt)
+
+
+def test_next_row_finds_the_next_observation_along_time_but_not_across_an_episode_end() -> None:
+    batch = trajectory(DISCRETE, 4, 2, end=(1, 0))
+    flat, _ = batch.flatten(1)
+    # row = t * 2 + env; env 0's step 1 ended its episode, the last step's next rows are not in the block
+    assert flat.next_row is not None and flat.next_row.tolist() == [2, 3, -1, 5, 6, 7, -1, -1]
+    keep = torch.tensor([True, True, True, False, True, True, True, True])  # row 3 dropped (invalid)
+    # kept rows 0 1 2 4 5 6 7 are renumbered 0-6: row 4 -> 6 becomes 3 -> 5, row 1 -> 3 is lost
+    assert flat.select(keep).next_row.tolist() == [2, -1, -1, 5, 6, -1, -1]
+    assert IMBatch(batch.obs[0], batch.actions[0], batch.next_obs[0]).flatten(1)[0].next_row is None
+
+
+@pytest.mark.parametrize("name", ["curiosity", "empowerment"])
+@pytest.mark.parametrize("act_space", [DISCRETE, BOX], ids=["discrete", "box"])
+def test_shared_observations_are_encoded_once_with_the_same_result(name: str, act_space: gym.Space) -> None:
+    """A (T, N) block whose next observations repeat its observations is encoded in one pass over the
+    distinct observations: rewards, loss terms and the learned weights match two full passes (the same
+    block given as a flat (T * N,) batch, where nothing is shared), invalid rows included."""
+    a, b = module(name, VEC, act_space), module(name, VEC, act_space)
+    b.load_state_dict(a.state_dict())
+    block = trajectory(act_space, 8, 3, end=(4, 1))
+    valid = torch.ones(8, 3, dtype=torch.bool)
+    valid[5, 1] = False
+    block = IMBatch(block.obs, block.actions, block.next_obs, valid=valid)
+    flat = IMBatch(
+        block.obs.reshape(24, 6), block.actions.reshape(24, *block.actions.shape[2:]),
+        block.next_obs.reshape(24, 6), valid=valid.reshape(24),
+    )  # fmt: skip
+    calls: list[int] = []
+    b.encoder.register_forward_hook(lambda _m, inp, _out: calls.append(inp[0].shape[0]))
+    for _ in range(3):
+        r_flat, terms_flat = a.reward_and_update(flat)
+        r_block, terms_block = b.reward_and_update(block)
+        assert torch.allclose(r_block.reshape(24), r_flat, rtol=1e-5, atol=1e-7)
+        for k in terms_flat:
+            assert terms_block[k] == pytest.approx(terms_flat[k], rel=1e-4, abs=1e-6)
+    # the 23 valid rows, then the next observations of the 3 last steps and of the episode end (the
+    # invalid row is the step after it, as an autoreset step is): 23 + 3 + 1, not 2 x 23
+    assert calls == [27, 27, 27]
+    for ma, mb in zip(a.modules().values(), b.modules().values(), strict=True):
+        for pa, pb in zip(ma.parameters(), mb.parameters(), strict=True):
+            assert torch.allclose(pa, pb, rtol=1e-4, atol=1e-6)

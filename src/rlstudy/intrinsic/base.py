@@ -90,7 +90,11 @@ class IMBatch:
     obs, next_obs: (*L, *obs) as the learner sees them (after its observation normaliser, if any);
     raw_obs, raw_next_obs: (*L, *obs) before that normaliser (None: the same as obs / next_obs);
     actions: (*L,) for Discrete, (*L, *act) for Box; valid: (*L,) bool, False on steps that are not
-    transitions (the autoreset step), or None when every step is one.
+    transitions (the autoreset step), or None when every step is one;
+    next_row: (B,) int64 of a flat batch, for each row the row whose ``obs`` is bit-for-bit this row's
+    ``next_obs`` (-1: none), so that an encoder sees each distinct observation once (``encode_pair``).
+    ``flatten`` finds them along time in a (T, N) block, where step t's next observation is step t + 1's
+    observation except at episode ends.
     """
 
     obs: torch.Tensor
@@ -99,6 +103,7 @@ class IMBatch:
     raw_obs: torch.Tensor | None = None
     raw_next_obs: torch.Tensor | None = None
     valid: torch.Tensor | None = None
+    next_row: torch.Tensor | None = None
 
     def flatten(self, obs_rank: int) -> tuple[IMBatch, tuple[int, ...]]:
         """The batch with its leading dims merged into one, and those leading dims."""
@@ -117,8 +122,36 @@ class IMBatch:
             raw_obs=f(self.raw_obs),
             raw_next_obs=f(self.raw_next_obs),
             valid=None if self.valid is None else self.valid.reshape(n).bool(),
+            next_row=self._next_rows(lead, obs_rank),
         )
         return flat, lead
+
+    def _next_rows(self, lead: tuple[int, ...], obs_rank: int) -> torch.Tensor | None:
+        """``next_row`` of the flattened batch: in a (T, N) block row t * N + n's next observation is
+        row (t + 1) * N + n's observation wherever the two are equal (not at an episode end)."""
+        if len(lead) != 2 or lead[0] < 2:
+            return self.next_row if len(lead) == 1 else None
+        t, n = lead
+        same = (self.next_obs[:-1] == self.obs[1:]).reshape(t - 1, n, -1).all(-1)
+        rows = torch.arange(n, t * n, device=self.obs.device).reshape(t - 1, n)
+        out = torch.full((t, n), -1, dtype=torch.long, device=self.obs.device)
+        out[:-1] = torch.where(same, rows, out[:-1])
+        return out.reshape(-1)
+
+    def encode_pair(self, encoder: nn.Module) -> tuple[torch.Tensor, torch.Tensor]:
+        """encoder(obs) and encoder(next_obs) of a flat batch in one pass that encodes every next
+        observation found among the observations (``next_row``) only once; the gradient of a shared row
+        is the sum of both uses, as with two passes."""
+        b = self.obs.shape[0]
+        if self.next_row is None:
+            z = _encode(encoder, torch.cat([self.obs, self.next_obs]))
+            return z[:b], z[b:]
+        missing = self.next_row < 0
+        k = int(missing.sum())
+        z = _encode(encoder, torch.cat([self.obs, self.next_obs[missing]]))
+        index = self.next_row.clone()
+        index[missing] = torch.arange(b, b + k, device=index.device)
+        return z[:b], z[index]
 
     def select(self, rows: torch.Tensor) -> IMBatch:
         """The rows ``rows`` (a (B,) bool mask or index tensor) of a flat batch."""
@@ -126,9 +159,16 @@ class IMBatch:
         def f(x: torch.Tensor | None) -> torch.Tensor | None:
             return None if x is None else x[rows]
 
+        next_row = None
+        if self.next_row is not None:  # renumber the kept rows; a next row not kept is not found
+            kept = torch.arange(self.obs.shape[0], device=self.obs.device)[rows]
+            position = torch.full_like(self.next_row, -1)
+            position[kept] = torch.arange(kept.numel(), device=kept.device)
+            old = self.next_row[rows]
+            next_row = torch.where(old >= 0, position[old.clamp(min=0)], old)
         return IMBatch(
             self.obs[rows], self.actions[rows], self.next_obs[rows],
-            f(self.raw_obs), f(self.raw_next_obs), f(self.valid),
+            f(self.raw_obs), f(self.raw_next_obs), f(self.valid), next_row,
         )  # fmt: skip
 
     @property
@@ -339,6 +379,17 @@ class VectorEncoder(Encoder):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.body(obs.reshape(obs.shape[0], -1).float())
+
+
+ENCODE_CHUNK = 1024
+"""Rows per encoder pass: on one CPU core a Nature CNN's forward and backward cost about 1.9 ms per
+frame at 128 to 1,024 frames a pass, and 3.5 ms at 2,048 (its activations outgrow the caches)."""
+
+
+def _encode(encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    if x.shape[0] <= ENCODE_CHUNK:
+        return encoder(x)
+    return torch.cat([encoder(part) for part in x.split(ENCODE_CHUNK)])
 
 
 def make_im_encoder(

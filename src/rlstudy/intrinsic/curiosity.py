@@ -81,16 +81,16 @@ class Curiosity(IntrinsicReward):
         return (pred - phi_next).pow(2).sum(-1)
 
     def _reward(self, batch: IMBatch) -> torch.Tensor:
-        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        phi, phi_next = batch.encode_pair(self.encoder)
         return self.cfg.eta / 2.0 * self._forward_error(phi, self.action_features(batch.actions), phi_next)
 
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        phi, phi_next = batch.encode_pair(self.encoder)
         return self._learn(phi, phi_next, batch.actions)
 
     def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
         # One encoder pass serves both: the reward is eta times the forward loss of each row.
-        phi, phi_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        phi, phi_next = batch.encode_pair(self.encoder)
         with torch.no_grad():
             a = self.action_features(batch.actions)
             r = self.cfg.eta / 2.0 * self._forward_error(phi, a, phi_next)

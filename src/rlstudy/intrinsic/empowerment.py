@@ -209,12 +209,12 @@ class Empowerment(IntrinsicReward):
         self.eval_eps = state["eval_eps"].to(self.device).clone()
 
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        z, z_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        z, z_next = batch.encode_pair(self.encoder)
         return self._learn(z, z_next, batch.actions)
 
     def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
         # One encoder pass serves both: the reward reads phi(s') before the step.
-        z, z_next = self.encoder(batch.obs), self.encoder(batch.next_obs)
+        z, z_next = batch.encode_pair(self.encoder)
         with torch.no_grad():
             r = self.cfg.weight * self._model_bound(z_next)
         return r, self._learn(z, z_next, batch.actions)
