@@ -41,6 +41,20 @@ PAIRS = (
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "default_runs.json"
 
 
+def threshold(env_id: str) -> float | None:
+    """The return a final agent must reach: this benchmark's own (CartPole, Pendulum), else the
+    ``reward_threshold`` of the env's Gymnasium spec (MountainCarContinuous-v0 90, InvertedPendulum-v5
+    950, Acrobot-v1 -100), else None."""
+    if env_id in THRESHOLDS:
+        return THRESHOLDS[env_id]
+    import gymnasium as gym
+
+    import rlstudy  # noqa: F401  (registers rlstudy's own ids)
+
+    bar = gym.spec(env_id).reward_threshold
+    return None if bar is None else float(bar)
+
+
 def rlstudy_bin() -> str:
     return str(Path(sys.executable).parent / "rlstudy")
 
@@ -136,9 +150,10 @@ def main(argv: list[str] | None = None) -> int:
         mine = [r for r in rows if r["algo"] == algo and r["env"] == env_id]
         need = len(mine) if algo == "dqn" else (2 * len(mine) + 2) // 3
         finals = ", ".join(f"{r['final_return']:g}" for r in mine)
-        solved = "no threshold"  # a task without one here (e.g. Acrobot-v1): final returns only
-        if env_id in THRESHOLDS:
-            hits = sum(r["final_return"] >= THRESHOLDS[env_id] for r in mine)
+        solved = "no threshold"  # a task without one (here or in its Gymnasium spec): final returns only
+        bar = threshold(env_id)
+        if bar is not None:
+            hits = sum(r["final_return"] >= bar for r in mine)
             solved = f"{hits}/{len(mine)} (need {need})"
         print(
             f"| {algo} | {env_id} | {mine[0]['steps']:,} | {statistics.median(r['wall_s'] for r in mine):.0f} "
