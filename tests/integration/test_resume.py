@@ -296,7 +296,9 @@ def test_checkpoint_from_before_sample_time_nstep_resumes(tmp_path: Path) -> Non
 
     from rlstudy.errors import RLStudyError
 
+    # a 1-step, 1-env run, as every DQN run of that time was (old replays recorded no envs)
     over = ["log.tensorboard=false", "train.eval_every=null", "algo.learning_starts=100"]
+    over += ["algo.n_step=1", "env.num_envs=1"]
     agent = rlstudy.create(
         "dqn", "CartPole-v1", run_dir=tmp_path / "new", quiet=True, seed=1, total_steps=300, overrides=over
     )

@@ -242,21 +242,26 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     },
     ("reinforce", "CartPole-v1"): {"train": {"total_steps": 300_000}},
     # zoo dqn.yml CartPole-v1 (exploration_fraction 0.16 of its 5e4 steps = 8,000 steps), with the
-    # learning rate decayed linearly to 0 over the run: at the zoo's constant 2.3e-3 the agent solved
-    # CartPole and forgot it again (final 20-episode evaluations 175.8 / 500 / 500 over seeds 0-2 at
-    # 100k steps; decayed: 500 / 500 / 500; benchmarks/bench_default_runs.py). Not yet robust: at
-    # twice the budget seed 1 ends at 111.8 (388.2 with double DQN too).
+    # learning rate decayed linearly to 0 over the run (at the zoo's constant 2.3e-3 the agent solved
+    # CartPole and forgot it again: final 20-episode evaluations 175.8 / 500 / 500 over seeds 0-2 at
+    # 100k steps), then tuned here for wall-clock time (benchmarks/bench_default_runs.py and BENCHMARKS.md):
+    # 4 envs (acting costs one batched forward per 4 steps: 0.14 against 0.52 ms a step), 3-step returns
+    # (475 reached in fewer steps) and half the zoo's gradient steps at twice its batch (the same samples
+    # per env step in half the updates; an update is overhead-bound, 1.95 ms at batch 128 against 1.52 at
+    # 64). Final agents at 100k and 200k steps: 500 on seeds 0-2 both. Tried and not kept: 128-128 nets
+    # (seed 2 ended at 92.6), a 50k budget (357.4), 64 gradient steps of batch 64 (89.0).
     ("dqn", "CartPole-v1"): {
-        "env": {"num_envs": 1},
+        "env": {"num_envs": 4},
         "algo": {
             "lr": "lin_2.3e-3",
-            "batch_size": 64,
+            "batch_size": 128,
             "buffer_size": 100_000,
             "learning_starts": 1_000,
             "gamma": 0.99,
+            "n_step": 3,
             "target_update_interval": 10,
             "train_freq": 256,
-            "gradient_steps": 128,
+            "gradient_steps": 64,
             "epsilon": {"schedule": "linear", "start": 1.0, "end": 0.04, "decay_steps": 8_000},
             "net": {"hidden": [256, 256], "activation": "relu", "ortho_init": False},
         },
