@@ -162,6 +162,37 @@ def test_nstep_targets_built_at_sampling_by_hand(kind: str) -> None:
     assert (b.weights is not None) == kind.endswith("per")
 
 
+@pytest.mark.parametrize("windows", [False, True], ids=["nstep", "windows"])
+def test_sample_many_is_the_batches_of_as_many_sample_calls(windows: bool) -> None:
+    """The trainer gathers one boundary's batches in one pass (``sample_many``); each batch, every
+    field, is bit for bit the one a call of ``sample`` after the one before draws."""
+    rb, nexts = filled("plain", windows=windows)
+    torch.manual_seed(5)
+    one_by_one = [rb.sample(7) for _ in range(4)]
+    torch.manual_seed(5)
+    together = rb.sample_many(4, 7)
+    assert len(together) == 4
+    for want, got in zip(one_by_one, together, strict=True):
+        for f in (
+            "obs",
+            "actions",
+            "rewards",
+            "next_obs",
+            "terminated",
+            "truncated",
+            "horizon",
+            "indices",
+            "mask",
+        ):
+            a, b = getattr(want, f), getattr(got, f)
+            assert (a is None) == (b is None), f
+            if a is not None:
+                torch.testing.assert_close(b, a, rtol=0, atol=0)
+        assert got.gamma == want.gamma
+        if not windows:
+            assert check(got, nexts, frames=False)
+
+
 @pytest.mark.parametrize("kind", ["plain", "frames"])
 def test_window_batch_folds_into_the_same_nstep_batch(kind: str) -> None:
     """With ``windows`` a sample is the (B, n) window itself; folded with its own rewards it is the

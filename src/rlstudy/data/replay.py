@@ -17,7 +17,7 @@ which the trainer's intrinsic stage folds into the n-step batch once each step's
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -60,6 +60,18 @@ class Transitions:
     new_priorities: torch.Tensor | None = None
     mask: torch.Tensor | None = None
     gamma: float | None = None
+
+    def split(self, size: int) -> list[Transitions]:
+        """Consecutive batches of ``size`` rows (views; ``gamma`` is shared)."""
+        parts: list[Transitions] = []
+        for start in range(0, self.obs.shape[0], size):
+            rows = slice(start, start + size)
+            values: dict[str, Any] = {}
+            for f in fields(self):
+                v = getattr(self, f.name)
+                values[f.name] = v[rows] if isinstance(v, torch.Tensor) else v
+            parts.append(Transitions(**values))
+        return parts
 
     def discount(self, gamma: float) -> torch.Tensor:
         """gamma ** horizon per transition, (B,)."""
@@ -218,6 +230,15 @@ class ReplayBuffer:
     def sample(self, batch_size: int) -> Transitions:
         idx = torch.randint(0, self.size, (batch_size,), device=self.device)
         return self.gather(idx)
+
+    def sample_many(self, count: int, batch_size: int) -> list[Transitions]:
+        """``count`` batches, gathered (and their n-step targets built) in one pass: the per-call cost
+        of ``gather`` is tens of small tensor operations, paid once instead of ``count`` times. On the
+        CPU the batches are bit for bit those of ``count`` calls of ``sample`` when nothing else draws
+        from torch's generator in between (torch's generator draws one index after the other either
+        way); a learner whose update draws (SAC, TD3, noisy DQN) gets other, equally random batches."""
+        idx = torch.randint(0, self.size, (count * batch_size,), device=self.device)
+        return self.gather(idx).split(batch_size)
 
     def _index(self, slots: np.ndarray) -> torch.Tensor:
         return torch.as_tensor(slots, device=self.device)

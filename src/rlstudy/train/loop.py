@@ -448,8 +448,11 @@ class Trainer:
             if per is not None:
                 frac = min(progress.global_step / max(self.cfg.train.total_steps, 1), 1.0)
                 per.beta = self.replay_beta0 + (1.0 - self.replay_beta0) * frac
+            # a plain replay gathers the batches of one boundary at once (nothing is stored in between)
+            plain = self.replay if type(self.replay) is ReplayBuffer and n_updates > 1 else None
+            batches = None if plain is None else iter(plain.sample_many(n_updates, cfg.batch_size))
             for _ in range(n_updates):
-                batch = self.replay.sample(cfg.batch_size)
+                batch = next(batches) if batches is not None else self.replay.sample(cfg.batch_size)
                 raw_obs, raw_next = batch.obs, batch.next_obs  # the replay holds raw observations
                 batch = self.normalized(batch)
                 im_terms: dict[str, float] = {}
