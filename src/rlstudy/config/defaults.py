@@ -145,14 +145,33 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         "algo": {"lr": 3e-4, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
         "train": {"eval_every": 5_000},
     },
+    # TD3 and DDPG explore with Ornstein-Uhlenbeck noise of 0.5 (the zoo's MountainCarContinuous
+    # setting): with Gaussian 0.1, TD3 on MountainCarContinuous-v0 stood still (final -0.0 at 50k steps,
+    # seed 0); with OU 0.5 TD3 ended at 93.4 and DDPG at 94.0 (threshold 90). Pendulum has its own entries.
     ("td3", "classic"): {
         "env": {"num_envs": 1},
-        "algo": {"lr": 1e-3, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
+        "algo": {
+            "lr": 1e-3,
+            "batch_size": 256,
+            "learning_starts": 100,
+            "train_freq": 1,
+            "gradient_steps": 1,
+            "noise": "ou",
+            "noise_std": 0.5,
+        },
         "train": {"eval_every": 5_000},
     },
     ("ddpg", "classic"): {
         "env": {"num_envs": 1},
-        "algo": {"lr": 1e-3, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
+        "algo": {
+            "lr": 1e-3,
+            "batch_size": 256,
+            "learning_starts": 100,
+            "train_freq": 1,
+            "gradient_steps": 1,
+            "noise": "ou",
+            "noise_std": 0.5,
+        },
         "train": {"eval_every": 5_000},
     },
     # zoo sac.yml *mujoco-defaults: learning_starts 10k, otherwise SB3's defaults (lr 3e-4, 256-256)
