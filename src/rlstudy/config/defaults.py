@@ -32,6 +32,24 @@ ZOO_MUJOCO_TD3: dict[str, Any] = {
 # Periodic evaluation of the classic-control defaults: 10 episodes (on 10 envs at once) every 25,000
 # steps, to keep it near 10% of a default run (20 episodes every 5,000 steps cost half of PPO's
 # CartPole run: benchmarks/bench_default_runs.py).
+# TD3 and DDPG on classic control explore with Ornstein-Uhlenbeck noise of 0.5 (the zoo's
+# MountainCarContinuous setting): with Gaussian 0.1, TD3 on MountainCarContinuous-v0 stood still (final
+# -0.0 at 50k steps, seed 0); with OU 0.5 TD3 ended at 93.4 and DDPG at 94.0 (threshold 90). Pendulum has
+# its own entries.
+CLASSIC_TD3: dict[str, Any] = {
+    "env": {"num_envs": 1},
+    "algo": {
+        "lr": 1e-3,
+        "batch_size": 256,
+        "learning_starts": 100,
+        "train_freq": 1,
+        "gradient_steps": 1,
+        "noise": "ou",
+        "noise_std": 0.5,
+    },
+    "train": {"eval_every": 5_000},
+}
+
 CLASSIC_EVAL: dict[str, Any] = {"eval_every": 25_000, "eval_episodes": 10, "eval_envs": 10}
 
 FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
@@ -145,35 +163,8 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         "algo": {"lr": 3e-4, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
         "train": {"eval_every": 5_000},
     },
-    # TD3 and DDPG explore with Ornstein-Uhlenbeck noise of 0.5 (the zoo's MountainCarContinuous
-    # setting): with Gaussian 0.1, TD3 on MountainCarContinuous-v0 stood still (final -0.0 at 50k steps,
-    # seed 0); with OU 0.5 TD3 ended at 93.4 and DDPG at 94.0 (threshold 90). Pendulum has its own entries.
-    ("td3", "classic"): {
-        "env": {"num_envs": 1},
-        "algo": {
-            "lr": 1e-3,
-            "batch_size": 256,
-            "learning_starts": 100,
-            "train_freq": 1,
-            "gradient_steps": 1,
-            "noise": "ou",
-            "noise_std": 0.5,
-        },
-        "train": {"eval_every": 5_000},
-    },
-    ("ddpg", "classic"): {
-        "env": {"num_envs": 1},
-        "algo": {
-            "lr": 1e-3,
-            "batch_size": 256,
-            "learning_starts": 100,
-            "train_freq": 1,
-            "gradient_steps": 1,
-            "noise": "ou",
-            "noise_std": 0.5,
-        },
-        "train": {"eval_every": 5_000},
-    },
+    ("td3", "classic"): CLASSIC_TD3,
+    ("ddpg", "classic"): CLASSIC_TD3,
     # zoo sac.yml *mujoco-defaults: learning_starts 10k, otherwise SB3's defaults (lr 3e-4, 256-256)
     ("sac", "mujoco"): {
         "env": {"num_envs": 1},

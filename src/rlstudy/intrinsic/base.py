@@ -122,11 +122,11 @@ class IMBatch:
             raw_obs=f(self.raw_obs),
             raw_next_obs=f(self.raw_next_obs),
             valid=None if self.valid is None else self.valid.reshape(n).bool(),
-            next_row=self._next_rows(lead, obs_rank),
+            next_row=self._next_rows(lead),
         )
         return flat, lead
 
-    def _next_rows(self, lead: tuple[int, ...], obs_rank: int) -> torch.Tensor | None:
+    def _next_rows(self, lead: tuple[int, ...]) -> torch.Tensor | None:
         """``next_row`` of the flattened batch: in a (T, N) block row t * N + n's next observation is
         row (t + 1) * N + n's observation wherever the two are equal (not at an episode end)."""
         if len(lead) != 2 or lead[0] < 2:
