@@ -312,6 +312,33 @@ def test_every_method_on_every_input(name: str, act_space: gym.Space, pixels: bo
 
 
 @pytest.mark.parametrize("name", METHODS)
+def test_the_icm_papers_small_encoder_trains_on_pixels(name: str) -> None:
+    """``cnn: icm`` (ICMCNN) in place of the Nature CNN: 288 features, and its convolutions learn
+    (RND: the predictor's, never the target's)."""
+    m = module(name, PIXELS, DISCRETE, cnn="icm")
+    batch = pixel_batch(DISCRETE, (3, 2))
+    if name == "rnd":
+        m.init_stats(batch.obs)
+    before = _params(m)
+    m.update(batch)
+    after = _params(m)
+    # RND's predictor is Sequential(convs, dense): its convolutions are "predictor.0.*"
+    prefix = {
+        "rnd": "predictor.0.",
+        "curiosity": "icm.encoder.convs.",
+        "empowerment": "empowerment.encoder.convs.",
+    }[name]
+    convs = [k for k in before if k.startswith(prefix)]
+    assert convs and all(not torch.equal(before[k], after[k]) for k in convs), sorted(before)[:8]
+    if name == "rnd":
+        assert all(torch.equal(before[k], after[k]) for k in before if k.startswith("target."))
+        return
+    assert m.encoder.out_dim == 288  # type: ignore[attr-defined]
+    as_float = IMBatch(batch.obs.float(), batch.actions, batch.next_obs.float())
+    assert torch.allclose(m.reward(as_float), m.reward(batch))
+
+
+@pytest.mark.parametrize("name", METHODS)
 def test_invalid_steps_get_no_reward_and_no_learning(name: str) -> None:
     m = module(name, VEC, DISCRETE)
     batch = synthetic(DISCRETE, (4, 3))

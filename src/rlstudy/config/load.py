@@ -174,7 +174,8 @@ def _select_algo(data: dict[str, Any], algo: str | None) -> dict[str, Any]:
 
 
 def _select_intrinsic(data: dict[str, Any], method: str) -> dict[str, Any]:
-    """Fold a file's ``by_intrinsic.<method>`` section (presets carry values per IM method) into it."""
+    """Fold a layer's ``by_intrinsic.<method>`` section into it (presets and built-in defaults carry
+    values per IM method)."""
     data = dict(data)
     by_im = data.pop("by_intrinsic", None) or {}
     if not isinstance(by_im, dict):
@@ -221,7 +222,8 @@ def build_config(
 ) -> RunConfig:
     """Resolve the full config. ``flags`` are the CLI's shorthands: total_steps, seed, num_envs, device,
     quiet, and intrinsic (a method name or an ``intrinsic`` mapping, applied before ``overrides``).
-    A file's ``by_intrinsic.<method>`` folds in for the method the layers end up naming."""
+    A file's or built-in default's ``by_intrinsic.<method>`` folds in for the method the layers end
+    up naming."""
     if isinstance(config, RunConfig):
         file_data: dict[str, Any] = config.model_dump(mode="json")
     elif isinstance(config, dict):
@@ -258,7 +260,7 @@ def build_config(
     file_data = _select_intrinsic(file_data, method)
     merged: dict[str, Any] = {}
     for layer in builtin_defaults(str(name), str(env)):
-        merged = merge_layer(merged, layer)
+        merged = merge_layer(merged, _select_intrinsic(layer, method))
     merged = merge_layer(merged, file_data)
     flag_data: dict[str, Any] = {"algo": {"name": name}, "env": {"id": env}}
     for key, section, field in (

@@ -25,7 +25,7 @@ from pydantic import Field, field_validator
 from torch import nn
 
 from rlstudy.config.schema import Schedule, Strict, check_schedule
-from rlstudy.nets.cnn import Encoder, NatureCNN, ThesisCNN
+from rlstudy.nets.cnn import ICMCNN, Encoder, NatureCNN, ThesisCNN
 from rlstudy.nets.flat import FlatAdam
 from rlstudy.nets.heads import flat_dim, is_image_space
 from rlstudy.nets.mlp import mlp
@@ -392,17 +392,24 @@ def _encode(encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
     return torch.cat([encoder(part) for part in x.split(ENCODE_CHUNK)])
 
 
+PixelEncoder = Literal["nature", "thesis", "icm"]
+"""The module's encoder on pixels: the Nature DQN CNN (512 features), the thesis variant (128) or the
+ICM paper's four small convolutions on 42x42 frames (288; about a fifth of the Nature CNN's cost)."""
+
+PIXEL_ENCODERS: dict[str, type[Encoder]] = {"nature": NatureCNN, "thesis": ThesisCNN, "icm": ICMCNN}
+
+
 def make_im_encoder(
     obs_space: gym.Space,
-    cnn: Literal["nature", "thesis"],
+    cnn: PixelEncoder,
     hidden: list[int],
     feature_dim: int,
     activation: str,
 ) -> Encoder:
-    """The module's own encoder phi: the Nature (or thesis) CNN on uint8 pixels (C, H, W), scaled by
+    """The module's own encoder phi: the CNN ``cnn`` (``PixelEncoder``) on uint8 pixels (C, H, W), scaled by
     1/255 inside the network; an MLP ``obs -> hidden -> feature_dim`` on vectors."""
     assert obs_space.shape is not None
     if is_image_space(obs_space):
         channels, screen = obs_space.shape[0], obs_space.shape[-1]
-        return NatureCNN(channels, screen) if cnn == "nature" else ThesisCNN(channels, screen)
+        return PIXEL_ENCODERS[cnn](channels, screen)
     return VectorEncoder(int(np.prod(obs_space.shape)), hidden, feature_dim, activation)

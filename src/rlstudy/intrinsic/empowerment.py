@@ -40,7 +40,14 @@ import torch
 from pydantic import Field
 from torch import nn
 
-from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, make_im_encoder, seeded
+from rlstudy.intrinsic.base import (
+    IMBatch,
+    IntrinsicMethodConfig,
+    IntrinsicReward,
+    PixelEncoder,
+    make_im_encoder,
+    seeded,
+)
 from rlstudy.nets.heads import frozen
 from rlstudy.nets.mlp import ACTIVATIONS, mlp
 
@@ -62,8 +69,9 @@ class EmpowermentConfig(IntrinsicMethodConfig):
     """Hidden widths of the encoder MLP (vectors), the forward model, the source policy and the critic."""
     activation: Literal["tanh", "relu", "elu"] = "relu"
     """Activation between hidden layers."""
-    cnn: Literal["nature", "thesis"] = "nature"
-    """Encoder on pixels: the Nature DQN CNN (512 features) or the thesis variant (128)."""
+    cnn: PixelEncoder = "nature"
+    """Encoder on pixels: ``nature`` (the Nature DQN CNN, 512 features), ``thesis`` (its thesis
+    variant, 128) or ``icm`` (the ICM paper's four 32x3x3/2 ELU convolutions on 42x42 frames, 288)."""
 
 
 def _softplus(x: torch.Tensor, beta: float) -> torch.Tensor:

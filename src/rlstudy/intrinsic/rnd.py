@@ -25,7 +25,7 @@ from torch import nn
 
 from rlstudy.data.normalize import RunningMeanStd
 from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, seeded
-from rlstudy.nets.cnn import NatureCNN
+from rlstudy.nets.cnn import ICMCNN, NatureCNN
 from rlstudy.nets.heads import is_image_space
 from rlstudy.nets.mlp import mlp
 
@@ -46,7 +46,10 @@ class RNDConfig(IntrinsicMethodConfig):
     feature_dim: int = Field(512, ge=1)
     """Width k of the target's and predictor's output."""
     hidden: list[int] = Field(default_factory=lambda: [256, 256])
-    """Hidden widths of the MLPs on vector observations (pixels: the Nature CNN trunk)."""
+    """Hidden widths of the MLPs on vector observations (pixels: a CNN trunk, ``cnn``)."""
+    cnn: Literal["nature", "icm"] = "nature"
+    """Convolutions of the target and the predictor on pixels: the Nature DQN CNN's (as the paper's
+    networks) or the ICM paper's four small ones on 42x42 frames (about a fifth of the cost)."""
 
 
 class RND(IntrinsicReward):
@@ -71,12 +74,10 @@ class RND(IntrinsicReward):
         k = cfg.feature_dim
         with seeded(seed):
             if self.image:
-                # Normalised floats in, so only the Nature CNN's convolutions are reused (its forward
-                # scales uint8 by 1/255); the predictor gets two more dense layers (appendix A.4).
-                t_convs, p_convs = (
-                    NatureCNN(1, obs_space.shape[-1]).convs,
-                    NatureCNN(1, obs_space.shape[-1]).convs,
-                )
+                # Normalised floats in, so only the CNN's convolutions are reused (its forward scales
+                # uint8 by 1/255); the predictor gets two more dense layers (appendix A.4).
+                cnn = NatureCNN if cfg.cnn == "nature" else ICMCNN
+                t_convs, p_convs = cnn(1, obs_space.shape[-1]).convs, cnn(1, obs_space.shape[-1]).convs
                 with torch.no_grad():
                     flat = t_convs(torch.zeros(1, *shape)).shape[1]
                 self.target = nn.Sequential(t_convs, nn.Linear(flat, k))

@@ -11,6 +11,15 @@ from torch import nn
 from rlstudy.nets.mlp import init_layer
 
 
+def scaled(obs: torch.Tensor) -> torch.Tensor:
+    """uint8 pixels as float in [0, 1]. Divides the new float copy in place: the same values as
+    ``obs.float() / 255``, without a second frame-sized buffer (at 64 stacked Atari frames the
+    out-of-place division cost 2 to 9 ms on one core here, the in-place one under 1 ms)."""
+    if obs.dtype == torch.uint8:
+        return obs.float().div_(255.0)
+    return obs.float() / 255.0
+
+
 class Encoder(nn.Module):
     """Maps observations (B, *obs) to features (B, out_dim)."""
 
@@ -49,7 +58,7 @@ class ConvTrunk(ImageEncoder):
         self.out_dim = width
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.dense(self.convs(obs.float() / 255.0))
+        return self.dense(self.convs(scaled(obs)))
 
 
 class NatureCNN(ConvTrunk):
@@ -62,3 +71,38 @@ class ThesisCNN(ConvTrunk):
     """The thesis variant: the same three convolutions, then dense 3136 -> 256 -> 128."""
 
     dense_sizes = (256, 128)
+
+
+class Halve(nn.Module):
+    """Float frames (B, C, H, W) averaged over 2x2 blocks to (B, C, H // 2, W // 2): two sums of
+    strided views, the values of ``avg_pool2d(x, 2)`` at an eighth of its cost on one CPU core here
+    (1 against 8 ms for 64 stacked Atari frames)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, c, h, w = x.shape
+        h2, w2 = h // 2, w // 2
+        rows = x[:, :, : 2 * h2, : 2 * w2].reshape(b, c, h2, 2, 2 * w2)
+        pairs = (rows[:, :, :, 0] + rows[:, :, :, 1]).view(b, c, h2, w2, 2)
+        return (pairs[..., 0] + pairs[..., 1]).mul_(0.25)
+
+
+class ICMCNN(ImageEncoder):
+    """The encoder of the ICM paper (Pathak et al. 2017, section 4, from the universe starter agent):
+    the frames halved to 42x42 by 2x2 average pooling, then four convolutions 32x3x3, stride 2,
+    padding 1, each followed by ELU; 288 features on 84x84 input, about a fifth of the Nature CNN's
+    multiply-adds."""
+
+    def __init__(self, in_channels: int, screen: int = 84) -> None:
+        super().__init__()
+        layers: list[nn.Module] = [Halve()]
+        for k in range(4):
+            layers += [
+                init_layer(nn.Conv2d(in_channels if k == 0 else 32, 32, 3, stride=2, padding=1)),
+                nn.ELU(),
+            ]
+        self.convs = nn.Sequential(*layers, nn.Flatten())
+        with torch.no_grad():
+            self.out_dim = self.convs(torch.zeros(1, in_channels, screen, screen)).shape[1]
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.convs(scaled(obs))
