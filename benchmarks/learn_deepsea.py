@@ -8,8 +8,9 @@ stops at that episode. Sizes are tried from the smallest up, and a learner x met
 failure (a size it does not solve within the budget), so its figure is the largest size below that.
 
 Settings: DQN as the learning check (DQN_DEEPSEA, with RND and ICM at coef 10); every other learner
-with its classic-control family defaults (PPO and A2C 8 envs, REINFORCE 1 env, discrete SAC 1 env);
-each method with its own defaults. Every finished run is appended to
+with its classic-control family defaults (PPO 8 envs; A2C 16 with normalised obs and rewards, 8 and
+nothing normalised in earlier runs, BENCHMARKS.md; REINFORCE 1 env; discrete SAC 1 env); each method
+with its own defaults. Every finished run is appended to
 ``benchmarks/results/deepsea/runs.jsonl`` and skipped when met again, so the grid can be spread over
 sessions; ``--report`` prints the table from it.
 

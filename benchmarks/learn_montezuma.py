@@ -2,9 +2,11 @@
 motivation, RND, curiosity (ICM) or empowerment, 2,000,000 frames (500,000 agent steps at frame
 skip 4) by default, one run per call so that runs can be spread over sessions.
 
-Each run uses the CLI's Atari defaults for the learner and the method's own defaults; PPO runs use
-extrinsic gamma 0.999 whatever the method (the RND paper's setting, Burda et al. 2018), so the runs
-differ only in the bonus. Reported from the run's own logs: training episodes, the best and the mean
+Each run uses the CLI's defaults for the learner on this game and the method's defaults for the
+learner's family: PPO's extrinsic gamma is 0.999 on Montezuma's Revenge whatever the method (the RND
+paper's setting, Burda et al. 2018; an env default since session 8, passed by this script before), so
+the runs differ only in the bonus; DQN's methods train on every 4th sampled batch, curiosity and
+empowerment with the ICM paper's small encoder (DQN's Atari IM defaults). Reported from the run's own logs: training episodes, the best and the mean
 training-episode score (raw game score), the step of the first scoring episode, the most rooms one
 training episode entered (``episodes.csv`` ``rooms``), then the final agent's evaluation (whole games,
 greedy and sampled actions): mean score and the rooms entered over all its games.
@@ -37,11 +39,8 @@ PUBLISHED = (
 )
 
 
-def overrides(algo: str, threads: int, extra: list[str]) -> list[str]:
-    over = quiet_overrides(threads)
-    if algo == "ppo":
-        over.append("algo.gamma=0.999")
-    return [*over, *extra]
+def overrides(threads: int, extra: list[str]) -> list[str]:
+    return [*quiet_overrides(threads), *extra]
 
 
 def summarize_training(run_dir: Path) -> dict[str, Any]:
@@ -70,7 +69,7 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
         quiet=True,
         overwrite=True,
         intrinsic=None if a.method == "none" else a.method,
-        overrides=overrides(a.algo, a.threads, a.set),
+        overrides=overrides(a.threads, a.set),
     )
     t0 = time.perf_counter()
     agent.train()
@@ -80,7 +79,9 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
         "algo": a.algo,
         "method": a.method,
         "seed": a.seed,
-        "overrides": overrides(a.algo, a.threads, a.set),
+        "overrides": overrides(a.threads, a.set),
+        "gamma": agent.config.algo.gamma,
+        "intrinsic": agent.config.intrinsic.model_dump(mode="json"),
         "frames": agent.global_step * 4,
         "train_seconds": agent.train_seconds,
         "wall_seconds": wall,

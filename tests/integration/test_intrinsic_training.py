@@ -297,13 +297,33 @@ def test_intrinsic_section_is_chosen_by_name(tmp_path: Path) -> None:
     assert isinstance(build_config("dqn", "CartPole-v1").intrinsic, NoIntrinsicConfig)
 
 
+def test_a_file_section_without_a_name_is_kept_whole_under_im() -> None:
+    """Guards a defect: with ``--im rnd``, a file's nameless ``intrinsic`` section lost every key
+    RND lacks (a misspelt key, another method's key) and every key at the no-IM defaults
+    (``episodic: true``) without a word; now each is refused or kept."""
+    with pytest.raises(ConfigError, match="did you mean 'update_every'"):
+        build_config("dqn", "CartPole-v1", config={"intrinsic": {"update_evry": 4}}, intrinsic="rnd")
+    with pytest.raises(ConfigError, match="'beta' belongs to curiosity"):
+        build_config("dqn", "CartPole-v1", config={"intrinsic": {"beta": 0.3}}, intrinsic="rnd")
+    c = build_config("dqn", "CartPole-v1", config={"intrinsic": {"episodic": True}}, intrinsic="rnd")
+    assert isinstance(c.intrinsic, RNDConfig) and c.intrinsic.episodic is True  # RND's default: False
+
+
 def test_thesis_preset_carries_values_per_method() -> None:
+    """The preset's by_intrinsic section folds in for the method chosen. beta, lam, eta, softplus_beta
+    and weight equal the methods' own defaults (they are the thesis's values); cnn and update_every
+    differ from what DQN on Atari gets without the preset, so they show the section is applied."""
+    plain = build_config("dqn", "ALE/Pong-v5", intrinsic="curiosity")
+    assert isinstance(plain.intrinsic, CuriosityConfig)
+    assert (plain.intrinsic.cnn, plain.intrinsic.update_every) == ("icm", 4)  # DQN's Atari IM default
     cur = build_config("dqn", "ALE/Pong-v5", config="thesis", intrinsic="curiosity")
     assert isinstance(cur.intrinsic, CuriosityConfig)
     assert (cur.intrinsic.beta, cur.intrinsic.lam, cur.intrinsic.eta) == (0.2, 0.1, 1.0)
+    assert (cur.intrinsic.cnn, cur.intrinsic.update_every) == ("thesis", 1)
     emp = build_config("dqn", "ALE/Pong-v5", config="thesis", overrides=["intrinsic.name=empowerment"])
     assert isinstance(emp.intrinsic, EmpowermentConfig)
     assert (emp.intrinsic.softplus_beta, emp.intrinsic.weight) == (1.0, 0.01)
+    assert (emp.intrinsic.cnn, emp.intrinsic.update_every) == ("thesis", 1)
     assert isinstance(build_config("dqn", "ALE/Pong-v5", config="thesis").intrinsic, NoIntrinsicConfig)
 
 

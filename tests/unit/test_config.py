@@ -145,7 +145,7 @@ FAMILY_ENV = {
 def test_every_builtin_default_passes_the_strict_schema_and_takes_effect() -> None:
     """A misspelt key in config/defaults.py fails here, in CI, not on a user's first run: every
     (algo, family) and (algo, env) entry is built through the strict schema and each of its values
-    is found in the resolved config."""
+    is found in the resolved config; so is each value of a ``by_intrinsic`` section, with its method."""
     from rlstudy.algos import ALGORITHMS
     from rlstudy.config.defaults import ENV_DEFAULTS, FAMILY_DEFAULTS
 
@@ -156,9 +156,13 @@ def test_every_builtin_default_passes_the_strict_schema_and_takes_effect() -> No
         cases.append((algo, env, layer))
     cases += [(algo, env, layer) for (algo, env), layer in ENV_DEFAULTS.items()]
     assert len(cases) == len(FAMILY_DEFAULTS) + len(ENV_DEFAULTS)
-    for algo, env, layer in cases:
-        cfg = build_config(algo, env, None, None, quiet=True).model_dump(mode="json")
-        for key, value in _leaves(layer):
+    for (algo, env, layer), method in [
+        *((c, None) for c in cases),
+        # a default's by_intrinsic section, for each method it names, resolved with that method
+        *(((a, e, sec), m) for a, e, lay in cases for m, sec in (lay.get("by_intrinsic") or {}).items()),
+    ]:
+        cfg = build_config(algo, env, None, None, quiet=True, intrinsic=method).model_dump(mode="json")
+        for key, value in _leaves({k: v for k, v in layer.items() if k != "by_intrinsic"}):
             node: object = cfg
             for part in key.split("."):
                 assert isinstance(node, dict) and part in node, f"{algo}/{env}: {key} is not a config key"

@@ -50,6 +50,17 @@ CLASSIC_TD3: dict[str, Any] = {
     "train": {"eval_every": 5_000},
 }
 
+# Intrinsic motivation with DQN on Atari: the module trains on every 4th sampled batch, and curiosity and
+# empowerment encode with the ICM paper's small CNN. DQN samples 32 transitions per 4 env steps, so the
+# module still learns from 2 transitions per env step (PPO's learns from each of its rollout's steps
+# once); trained on every batch with the Nature CNN it made DQN 2.0x (RND) to 2.6x (curiosity) slower
+# on Space Invaders (benchmarks/bench_intrinsic.py; BENCHMARKS.md). Set for cost, not tuned on returns.
+DQN_ATARI_IM: dict[str, Any] = {
+    "rnd": {"intrinsic": {"update_every": 4}},
+    "curiosity": {"intrinsic": {"update_every": 4, "cnn": "icm"}},
+    "empowerment": {"intrinsic": {"update_every": 4, "cnn": "icm"}},
+}
+
 CLASSIC_EVAL: dict[str, Any] = {"eval_every": 25_000, "eval_episodes": 10, "eval_envs": 10}
 
 FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
@@ -153,6 +164,7 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "epsilon": {"schedule": "linear", "start": 1.0, "end": 0.01, "decay_steps": 1_000_000},
         },
         "train": {"total_steps": 10_000_000, "eval_every": 250_000, "eval_episodes": 5},
+        "by_intrinsic": DQN_ATARI_IM,
     },
     # Off-policy continuous control. The schema defaults are SB3's (buffer 1e6, batch 256, tau 0.005,
     # one gradient step per env step, 100 warm-up steps; SAC lr 3e-4, TD3/DDPG lr 1e-3 and 400-300 nets).
@@ -211,6 +223,8 @@ PENDULUM_TD3: dict[str, Any] = {
     },
     "train": PENDULUM_SMALL["train"],
 }
+
+MONTEZUMA_PPO: dict[str, Any] = {"algo": {"gamma": 0.999}}
 
 ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # zoo ppo.yml Pendulum-v1 without gSDE (not implemented here): normalised obs and rewards, 4 envs,
@@ -285,6 +299,10 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # noise std 0.1 torque = 0.05 of the half-range 2 (as the zoo)
     ("td3", "Pendulum-v1"): PENDULUM_TD3,
     ("ddpg", "Pendulum-v1"): PENDULUM_TD3,
+    # Montezuma's Revenge: extrinsic gamma 0.999, the RND paper's (Burda et al. 2018, table 5) and
+    # CleanRL's ppo_rnd_envpool.py; rewards there are hundreds of steps apart.
+    ("ppo", "ALE/MontezumaRevenge-v5"): MONTEZUMA_PPO,
+    ("ppo", "MontezumaRevengeNoFrameskip-v4"): MONTEZUMA_PPO,
 }
 
 

@@ -191,20 +191,22 @@ def _im_name(layer: dict[str, Any]) -> str | None:
 
 
 def merge_layer(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """``deep_merge``, except that a layer naming another intrinsic method starts that method's
-    section afresh: of the earlier section it keeps only the keys the new method also has and whose
-    values differ from the old method's defaults (values somebody set, such as ``coef``), so a fully
-    resolved config of one method (a saved config.yaml) never leaks its defaults into another."""
-    new, old = _im_name(over), _im_name(base) or "none"
-    if new is not None and new != old and isinstance(base.get("intrinsic"), dict):
+    """``deep_merge``, except that a layer naming another intrinsic method than the earlier section
+    names starts that method's section afresh: of the earlier section it drops the old method's own
+    keys and the keys still at the old method's defaults, and keeps the values somebody set (such as
+    ``coef``), so a fully resolved config of one method (a saved config.yaml) never leaks its
+    defaults into another. A section that names no method is somebody's own writing and is merged
+    whole, so that a misspelt key or another method's key in it is refused by the schema, not
+    dropped."""
+    new, old = _im_name(over), _im_name(base)
+    if new is not None and old is not None and new != old and isinstance(base.get("intrinsic"), dict):
         from rlstudy.intrinsic import INTRINSIC
 
-        if new in INTRINSIC:
-            new_fields = INTRINSIC[new][0].model_fields
-            old_fields = INTRINSIC[old][0].model_fields if old in INTRINSIC else {}
+        if new in INTRINSIC and old in INTRINSIC:
+            new_fields, old_fields = INTRINSIC[new][0].model_fields, INTRINSIC[old][0].model_fields
             kept = {}
             for k, v in base["intrinsic"].items():
-                if k == "name" or k not in new_fields:
+                if k == "name" or (k in old_fields and k not in new_fields):
                     continue
                 if k in old_fields and v == old_fields[k].get_default(call_default_factory=True):
                     continue

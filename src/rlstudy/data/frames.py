@@ -12,8 +12,9 @@ next frame within the same episode, so no per-slot field is stored for them. ``P
 adds proportional prioritised sampling over the slots.
 
 Memory: frames take ``1.01 x H x W`` bytes per transition (1% slack for the first frame of each
-episode), metadata 21 bytes, so 84x84 frames cost about 7,148 bytes per transition (the limit asked of
-this buffer is 1.02 x 84 x 84 = 7,197). Prioritised replay adds its sum tree, 16 bytes per leaf (leaves:
+episode), metadata 25 bytes (action 2, reward 4, the two flags 2, env 1, frame and episode-start
+indices 16), so 84x84 frames cost about 7,152 bytes per transition (7,154 measured, BENCHMARKS.md; the
+limit asked of this buffer is 1.02 x 84 x 84 = 7,197). Prioritised replay adds its sum tree, 16 bytes per leaf (leaves:
 the capacity rounded up to a power of two), so 16 to 32 bytes per transition.
 """
 

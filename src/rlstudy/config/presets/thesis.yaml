@@ -50,8 +50,10 @@ by_intrinsic:
       lam: 0.1
       eta: 1.0
       cnn: thesis
+      update_every: 1   # the thesis's modules learn from every batch (DQN on Atari defaults to 4)
   empowerment:
     intrinsic:
       softplus_beta: 1.0
       weight: 0.01
       cnn: thesis
+      update_every: 1
