@@ -16,8 +16,8 @@ sessions; ``--report`` prints the table from it.
 
 Usage: python benchmarks/learn_deepsea.py [--algos dqn ppo a2c reinforce sac_discrete]
            [--methods none rnd curiosity empowerment] [--sizes 8 10 12 14 16 20 24 30 40]
-           [--steps 200000] [--seed 0]
-       python benchmarks/learn_deepsea.py --report
+           [--steps 200000] [--seed 0] [--set KEY=VALUE ...]
+       python benchmarks/learn_deepsea.py --report [--set KEY=VALUE ...]   # the table of one variant
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def overrides(algo: str, method: str) -> list[str]:
     return over
 
 
-def run_one(algo: str, method: str, size: int, steps: int, seed: int) -> dict[str, Any]:
+def run_one(algo: str, method: str, size: int, steps: int, seed: int, extra: list[str]) -> dict[str, Any]:
     stop = StopAtReward()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -75,7 +75,7 @@ def run_one(algo: str, method: str, size: int, steps: int, seed: int) -> dict[st
             quiet=True,
             total_steps=steps,
             intrinsic=None if method == "none" else method,
-            overrides=[*overrides(algo, method), f"env.kwargs.size={size}"],
+            overrides=[*overrides(algo, method), f"env.kwargs.size={size}", *extra],
         )
         agent.train(callbacks=[stop])
         if stop.step is None and agent.global_step < steps:  # a signal stopped it: no result
@@ -89,6 +89,7 @@ def run_one(algo: str, method: str, size: int, steps: int, seed: int) -> dict[st
             "size": size,
             "seed": seed,
             "budget": steps,
+            **({"set": extra} if extra else {}),
             "solved": stop.step is not None,
             "first_reward_step": stop.step,
             "steps_run": agent.global_step,
@@ -104,8 +105,9 @@ def load_runs() -> list[dict[str, Any]]:
     return [json.loads(line) for line in f.read_text().splitlines()] if f.exists() else []
 
 
-def report(runs: list[dict[str, Any]], steps: int) -> str:
-    """Markdown: per learner x method, the largest size solved, the first failure, and the steps."""
+def report(runs: list[dict[str, Any]], steps: int, extra: list[str]) -> str:
+    """Markdown: per learner x method, the largest size solved, the first failure, and the steps
+    (of the runs made with the ``--set`` values ``extra``, none by default)."""
     lines = [
         "| learner | method | largest N solved | first N not solved | steps to the first reward per N solved |",
         "|---|---|---:|---:|---|",
@@ -113,7 +115,14 @@ def report(runs: list[dict[str, Any]], steps: int) -> str:
     for algo in ALGOS:
         for method in METHODS:
             rs = sorted(
-                (r for r in runs if r["algo"] == algo and r["method"] == method and r["budget"] == steps),
+                (
+                    r
+                    for r in runs
+                    if r["algo"] == algo
+                    and r["method"] == method
+                    and r["budget"] == steps
+                    and r.get("set", []) == extra
+                ),
                 key=lambda r: r["size"],
             )
             if not rs:
@@ -137,27 +146,37 @@ def main() -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
     ap.add_argument("--steps", type=int, default=STEPS)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--set",
+        dest="extra",
+        action="append",
+        default=[],
+        help="config override KEY=VALUE for every run, recorded with it (a variant of the grid)",
+    )
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
     if args.report:
-        print(report(load_runs(), args.steps))
+        print(report(load_runs(), args.steps, args.extra))
         return 0
     RESULTS.mkdir(parents=True, exist_ok=True)
-    done = {(r["algo"], r["method"], r["size"], r["seed"], r["budget"]): r for r in load_runs()}
+    done = {
+        (r["algo"], r["method"], r["size"], r["seed"], r["budget"], tuple(r.get("set", []))): r
+        for r in load_runs()
+    }
     for algo in args.algos:
         for method in args.methods:
             for size in sorted(args.sizes):
-                key = (algo, method, size, args.seed, args.steps)
+                key = (algo, method, size, args.seed, args.steps, tuple(args.extra))
                 r = done.get(key)
                 if r is None:
                     print(f"{algo} + {method}, N={size} ...", file=sys.stderr, flush=True)
-                    r = run_one(algo, method, size, args.steps, args.seed)
+                    r = run_one(algo, method, size, args.steps, args.seed, args.extra)
                     with (RESULTS / "runs.jsonl").open("a") as f:
                         f.write(json.dumps(r) + "\n")
                     print(f"    {r}", file=sys.stderr, flush=True)
                 if not r["solved"]:
                     break  # larger sizes are harder: the first failure ends this learner x method
-    print(report(load_runs(), args.steps))
+    print(report(load_runs(), args.steps, args.extra))
     return 0
 
 
