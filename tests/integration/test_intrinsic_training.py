@@ -108,10 +108,16 @@ PIXEL = {
         ["algo.n_steps=16", "env.num_envs=2", "intrinsic.init_steps=8", "intrinsic.episodic=true"],
         64,
     ),
-    "dqn-curiosity": (
+    "dqn-curiosity": (  # DQN's Atari IM defaults (the ICM encoder, every 4th batch)
         "dqn",
         "curiosity",
         [*PIXEL_DQN, "env.num_envs=1"],
+        96,
+    ),
+    "dqn-empowerment-nature": (  # the Nature CNN encoder, trained on every batch
+        "dqn",
+        "empowerment",
+        [*PIXEL_DQN, "env.num_envs=1", "intrinsic.cnn=nature", "intrinsic.update_every=1"],
         96,
     ),
     "dqn-curiosity-nstep-per": (  # the frame replay's n-step windows, prioritised, with two envs
@@ -295,6 +301,28 @@ def test_intrinsic_section_is_chosen_by_name(tmp_path: Path) -> None:
     c4 = build_config("dqn", "CartPole-v1", intrinsic={"name": "curiosity", "eta": 2.0})
     assert isinstance(c4.intrinsic, CuriosityConfig) and c4.intrinsic.eta == 2.0
     assert isinstance(build_config("dqn", "CartPole-v1").intrinsic, NoIntrinsicConfig)
+
+
+def test_switching_a_saved_config_to_another_method_gives_that_methods_defaults() -> None:
+    """A resolved config of one method (a run's config.yaml) passed back with another method gets
+    what a fresh run of the new method gets (DQN on Atari has per-method built-in values), plus the
+    values somebody set; a thesis run's encoder carries over to RND (which accepts it)."""
+    pong = "ALE/Pong-v5"
+
+    def im(c):  # noqa: ANN001, ANN202
+        return (c.intrinsic.name, c.intrinsic.cnn, c.intrinsic.update_every, c.intrinsic.coef)
+
+    fresh = {m: im(build_config("dqn", pong, intrinsic=m)) for m in ("rnd", "curiosity")}
+    assert fresh == {"rnd": ("rnd", "nature", 4, 1.0), "curiosity": ("curiosity", "icm", 4, 1.0)}
+    plain = build_config("dqn", pong)
+    assert im(build_config("dqn", pong, config=plain, intrinsic="rnd")) == fresh["rnd"]
+    assert im(build_config("dqn", pong, config=plain, intrinsic="curiosity")) == fresh["curiosity"]
+    cur = build_config("dqn", pong, intrinsic="curiosity")
+    assert im(build_config("dqn", pong, config=cur, intrinsic="rnd")) == fresh["rnd"]
+    rnd = build_config("dqn", pong, intrinsic="rnd", overrides=["intrinsic.coef=0.5"])
+    assert im(build_config("dqn", pong, config=rnd, intrinsic="curiosity")) == ("curiosity", "icm", 4, 0.5)
+    thesis = build_config("dqn", pong, config="thesis", intrinsic="curiosity")
+    assert im(build_config("dqn", pong, config=thesis, intrinsic="rnd")) == ("rnd", "thesis", 1, 1.0)
 
 
 def test_a_file_section_without_a_name_is_kept_whole_under_im() -> None:

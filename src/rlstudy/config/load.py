@@ -6,6 +6,7 @@ Every failure is a ConfigError with one line that names the key path and the fix
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -190,29 +191,54 @@ def _im_name(layer: dict[str, Any]) -> str | None:
     return str(im["name"]) if isinstance(im, dict) and "name" in im else None
 
 
-def merge_layer(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+ImDefaults = Callable[[str], dict[str, Any]]
+"""A method's built-in values for the run at hand (the ``by_intrinsic`` sections of its default
+layers), as an ``intrinsic`` mapping without ``name``."""
+
+
+def merge_layer(
+    base: dict[str, Any], over: dict[str, Any], im_defaults: ImDefaults | None = None
+) -> dict[str, Any]:
     """``deep_merge``, except that a layer naming another intrinsic method than the earlier section
-    names starts that method's section afresh: of the earlier section it drops the old method's own
-    keys and the keys still at the old method's defaults, and keeps the values somebody set (such as
-    ``coef``), so a fully resolved config of one method (a saved config.yaml) never leaks its
-    defaults into another. A section that names no method is somebody's own writing and is merged
-    whole, so that a misspelt key or another method's key in it is refused by the schema, not
-    dropped."""
+    names starts that method's section afresh: from its built-in values (``im_defaults``), then of
+    the earlier section the values somebody set (such as ``coef``): it drops the old method's own
+    keys and the keys still at the old method's defaults (schema and built-in), so a fully resolved
+    config of one method (a saved config.yaml) never leaks its defaults into another. A section that
+    names no method is somebody's own writing and is merged whole, so that a misspelt key or another
+    method's key in it is refused by the schema, not dropped."""
     new, old = _im_name(over), _im_name(base)
     if new is not None and old is not None and new != old and isinstance(base.get("intrinsic"), dict):
         from rlstudy.intrinsic import INTRINSIC
 
         if new in INTRINSIC and old in INTRINSIC:
             new_fields, old_fields = INTRINSIC[new][0].model_fields, INTRINSIC[old][0].model_fields
-            kept = {}
+            old_builtin = im_defaults(old) if im_defaults else {}
+            kept = im_defaults(new) if im_defaults else {}
             for k, v in base["intrinsic"].items():
                 if k == "name" or (k in old_fields and k not in new_fields):
                     continue
-                if k in old_fields and v == old_fields[k].get_default(call_default_factory=True):
+                if k in old_builtin:
+                    if v == old_builtin[k]:
+                        continue
+                elif k in old_fields and v == old_fields[k].get_default(call_default_factory=True):
                     continue
                 kept[k] = v
             base = {**base, "intrinsic": kept}
     return deep_merge(base, over)
+
+
+def _builtin_im_defaults(algo: str, env_id: str) -> ImDefaults:
+    """``ImDefaults`` of the built-in default layers of (algo, env_id)."""
+
+    def values(method: str) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for layer in builtin_defaults(algo, env_id):
+            section = ((layer.get("by_intrinsic") or {}).get(method) or {}).get("intrinsic") or {}
+            out = deep_merge(out, section)
+        out.pop("name", None)
+        return out
+
+    return values
 
 
 def build_config(
@@ -260,10 +286,11 @@ def build_config(
     for layer in layers:
         method = _im_name(layer) or method
     file_data = _select_intrinsic(file_data, method)
+    im_defaults = _builtin_im_defaults(str(name), str(env))
     merged: dict[str, Any] = {}
     for layer in builtin_defaults(str(name), str(env)):
         merged = merge_layer(merged, _select_intrinsic(layer, method))
-    merged = merge_layer(merged, file_data)
+    merged = merge_layer(merged, file_data, im_defaults)
     flag_data: dict[str, Any] = {"algo": {"name": name}, "env": {"id": env}}
     for key, section, field in (
         ("total_steps", "train", "total_steps"),
@@ -277,7 +304,7 @@ def build_config(
         flag_data.setdefault("train", {})["progress"] = False
     merged = deep_merge(merged, flag_data)
     for layer in (im_layer, *override_layers):
-        merged = merge_layer(merged, layer)
+        merged = merge_layer(merged, layer, im_defaults)
     return validate(merged)
 
 

@@ -1,6 +1,7 @@
 """Curiosity: the Intrinsic Curiosity Module (ICM; Pathak et al. 2017, https://arxiv.org/abs/1705.05363).
 
-    phi            encoder of the module's own (not the policy's): Nature CNN on pixels, MLP on vectors
+    phi            encoder of the module's own (not the policy's): a CNN on pixels (``cnn``: the Nature
+                   CNN by default, or the ICM paper's small one), an MLP on vectors
     inverse g      a_hat = g(phi(s), phi(s'))           logits (Discrete) or the action (Box, in [-1, 1])
     forward f      phi_hat(s') = f(phi(s), a)
     L_inverse      cross-entropy of g's logits (one log-softmax, inside the loss); MSE for Box actions

@@ -11,7 +11,8 @@ network T,
 with joint samples (a, s') ~ omega(a|s) p(s'|s, a) and marginal ones (a, s') ~ omega(a|s) p(s'|s).
 The networks, each trained (one Adam over all of them):
 
-    phi        encoder (Nature CNN on pixels, MLP on vectors) and T(phi(s), a, phi(s')), the critic:
+    phi        encoder (a CNN on pixels, ``cnn``: Nature by default; an MLP on vectors) and
+    T          T(phi(s), a, phi(s')), the critic:
                trained on the batch's real transitions by the Jensen-Shannon bound (default; Hjelm et
                al. 2019, https://arxiv.org/abs/1808.06670, eq. 4, with the softplus scale beta)
                    L_T = -( E_joint[-softplus_beta(-T)] - E_marginal[softplus_beta(T)] )

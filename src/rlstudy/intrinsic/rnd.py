@@ -24,8 +24,14 @@ from pydantic import Field
 from torch import nn
 
 from rlstudy.data.normalize import RunningMeanStd
-from rlstudy.intrinsic.base import IMBatch, IntrinsicMethodConfig, IntrinsicReward, seeded
-from rlstudy.nets.cnn import ICMCNN, NatureCNN
+from rlstudy.intrinsic.base import (
+    PIXEL_ENCODERS,
+    IMBatch,
+    IntrinsicMethodConfig,
+    IntrinsicReward,
+    PixelEncoder,
+    seeded,
+)
 from rlstudy.nets.heads import is_image_space
 from rlstudy.nets.mlp import mlp
 
@@ -47,9 +53,10 @@ class RNDConfig(IntrinsicMethodConfig):
     """Width k of the target's and predictor's output."""
     hidden: list[int] = Field(default_factory=lambda: [256, 256])
     """Hidden widths of the MLPs on vector observations (pixels: a CNN trunk, ``cnn``)."""
-    cnn: Literal["nature", "icm"] = "nature"
+    cnn: PixelEncoder = "nature"
     """Convolutions of the target and the predictor on pixels: the Nature DQN CNN's (as the paper's
-    networks) or the ICM paper's four small ones on 42x42 frames (about a fifth of the cost)."""
+    networks; ``thesis`` has the same ones) or the ICM paper's four small ones on 42x42 frames (``icm``,
+    about a fifth of the cost)."""
 
 
 class RND(IntrinsicReward):
@@ -76,7 +83,7 @@ class RND(IntrinsicReward):
             if self.image:
                 # Normalised floats in, so only the CNN's convolutions are reused (its forward scales
                 # uint8 by 1/255); the predictor gets two more dense layers (appendix A.4).
-                cnn = NatureCNN if cfg.cnn == "nature" else ICMCNN
+                cnn = PIXEL_ENCODERS[cfg.cnn]
                 t_convs, p_convs = cnn(1, obs_space.shape[-1]).convs, cnn(1, obs_space.shape[-1]).convs
                 with torch.no_grad():
                     flat = t_convs(torch.zeros(1, *shape)).shape[1]
