@@ -25,7 +25,7 @@ from pydantic import Field, field_validator
 from torch import nn
 
 from rlstudy.config.schema import Schedule, Strict, check_schedule
-from rlstudy.nets.cnn import ICMCNN, Encoder, NatureCNN, ThesisCNN
+from rlstudy.nets.cnn import ICMCNN, Encoder, ImageEncoder, NatureCNN, ThesisCNN
 from rlstudy.nets.flat import FlatAdam
 from rlstudy.nets.heads import flat_dim, is_image_space
 from rlstudy.nets.mlp import mlp
@@ -396,7 +396,7 @@ PixelEncoder = Literal["nature", "thesis", "icm"]
 """The module's encoder on pixels: the Nature DQN CNN (512 features), the thesis variant (128) or the
 ICM paper's four small convolutions on 42x42 frames (288; about a fifth of the Nature CNN's cost)."""
 
-PIXEL_ENCODERS: dict[str, type[Encoder]] = {"nature": NatureCNN, "thesis": ThesisCNN, "icm": ICMCNN}
+PIXEL_ENCODERS: dict[str, type[ImageEncoder]] = {"nature": NatureCNN, "thesis": ThesisCNN, "icm": ICMCNN}
 
 
 def make_im_encoder(

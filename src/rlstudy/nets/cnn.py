@@ -29,6 +29,9 @@ class Encoder(nn.Module):
 class ImageEncoder(Encoder):
     """A CNN over uint8 frames."""
 
+    convs: nn.Sequential
+    """Its convolutions, ending in a flatten: float frames in (already scaled), features out."""
+
 
 class ConvTrunk(ImageEncoder):
     """Mnih et al. 2015's convolutions (32x8/4, 64x4/2, 64x3/1, ReLU), then the dense layers
