@@ -29,7 +29,9 @@ how to reproduce: run this file with ``-s``, which prints them):
   PPO + RND, size 12        127,288 / none / 1,136      (then collects it 553 and 1,462 times)
   plain PPO, size 12        none / none / none          PPO + RND beats it: passes
   size 10                   PPO + RND 2,632 / 1,488 / 17,856; plain PPO 6,328 / 1,840 / none
-  size 14                   neither within 200,000 steps (seed 0; PPO + RND also with 1 env)
+  size 14                   neither within 200,000 steps (seed 0; PPO + RND also with 1 env);
+                            PPO + RND with one action mapping for all envs and 4 epochs: 25,072
+                            (BENCHMARKS.md, Deep Sea; not 16 with any setting tried)
 Deep Sea draws its action mapping per env seed, so PPO's 8 envs are 8 different problems behind one
 observation: one policy collects the reward in at most about 1 of 8 episodes there.
 """
