@@ -221,7 +221,8 @@ class Agent:
         single_shape = tuple(self.envs.single_observation_space.shape or ())
         single = obs.shape == single_shape
         batch = obs[None] if single else obs
-        actions, _ = self.algo.act(self._prepare(batch), deterministic=deterministic)
+        with self.algo.outside_training():
+            actions, _ = self.algo.act(self._prepare(batch), deterministic=deterministic)
         out = self.algo.env_actions(actions)
         return out[0] if single else out
 
@@ -252,7 +253,11 @@ class Agent:
             return self.algo.act(obs, deterministic=deterministic)[0]
 
         envs = self._eval_envs
-        with isolated_rng(seed), progress_bar(episodes, "evaluating", progress) as advance:
+        with (
+            isolated_rng(seed),
+            self.algo.outside_training(),
+            progress_bar(episodes, "evaluating", progress) as advance,
+        ):
             result = run_episodes(
                 envs,
                 act,

@@ -109,11 +109,31 @@ CASES["sac"] = (
     600,
     ["log.tensorboard=false", "train.eval_every=300", "train.eval_episodes=1", "algo.learning_starts=200"],
 )
-ALGO = {"ppo": "ppo", "dqn": "dqn", "rainbow": "dqn", "sac": "sac"}
-ENV = {"sac": "Pendulum-v1"}
+# gSDE: noise matrices drawn every 3 steps, so a rollout of 128 ends part-way through a draw's life;
+# 2 envs, so Pendulum's 200-step episodes end past the checkpoint before the kill. Normalised
+# observations: this case also guards that a resumed run's first env reset (whose observations the
+# checkpoint's replace) no longer adds to the normaliser's statistics, which made every resume with
+# env.normalize_obs drift from the uninterrupted run.
+CASES["ppo-sde"] = (
+    2048,
+    1024,
+    [
+        "log.tensorboard=false",
+        "env.num_envs=2",
+        "env.normalize_obs=true",
+        "train.eval_every=512",
+        "train.eval_episodes=2",
+        "train.eval_deterministic=false",
+        "algo.n_steps=128",
+        "algo.sde=true",
+        "algo.sde_sample_freq=3",
+    ],
+)
+ALGO = {"ppo": "ppo", "dqn": "dqn", "rainbow": "dqn", "sac": "sac", "ppo-sde": "ppo"}
+ENV = {"sac": "Pendulum-v1", "ppo-sde": "Pendulum-v1"}
 
 
-@pytest.mark.parametrize("case", ["ppo", "dqn", "rainbow", "sac"])
+@pytest.mark.parametrize("case", ["ppo", "dqn", "rainbow", "sac", "ppo-sde"])
 def test_killed_and_resumed_equals_uninterrupted(tmp_path: Path, case: str) -> None:
     total, every, extra = CASES[case]
     algo, env_id = ALGO[case], ENV.get(case, "CartPole-v1")

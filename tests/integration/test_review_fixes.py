@@ -110,7 +110,18 @@ def test_ppo_target_kl_stops_before_the_step_that_exceeds_it(tmp_path: Path) -> 
     agent.close()
 
 
-def test_periodic_evaluation_does_not_draw_from_the_training_streams(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("env_id", "extra"),
+    [
+        ("CartPole-v1", []),
+        # gSDE: evaluation must also leave training's noise matrices alone (2 training envs, as many
+        # as the evaluation's, so a matrix it left behind would fit and be used)
+        ("Pendulum-v1", ["algo.sde=true", "algo.sde_sample_freq=-1", "env.num_envs=2", "algo.n_steps=128"]),
+    ],
+)
+def test_periodic_evaluation_does_not_draw_from_the_training_streams(
+    tmp_path: Path, env_id: str, extra: list[str]
+) -> None:
     """Defect 8: stochastic periodic evaluation sampled actions from the global torch RNG, so
     changing train.eval_every changed the learning curve. Two runs differing only in eval_every
     must log identical losses."""
@@ -119,7 +130,7 @@ def test_periodic_evaluation_does_not_draw_from_the_training_streams(tmp_path: P
         run = tmp_path / f"every{every}"
         agent = rlstudy.create(
             "ppo",
-            "CartPole-v1",
+            env_id,
             run_dir=run,
             quiet=True,
             seed=1,
@@ -131,6 +142,7 @@ def test_periodic_evaluation_does_not_draw_from_the_training_streams(tmp_path: P
                 "train.eval_envs=2",
                 "train.eval_deterministic=false",
                 "checkpoint.save_best=false",
+                *extra,
             ],
         )
         agent.train()

@@ -12,7 +12,8 @@ truncation bootstraps V(final observation). Means run over the valid steps only 
 autoreset steps are masked out). RMSprop (alpha 0.99, eps 1e-5, as SB3) or Adam; global gradient
 clipping; the learning rate may follow a schedule (``lin_X``). The update is REINFORCE's
 (``algos/reinforce.py``, ``RolloutGradient``) with these loss terms.
-Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
+Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std,
+or gSDE (``sde``, ``nets/actor_critic.py``).
 Two reward streams (``value_heads`` 2): as PPO's (``algos/ppo.py``), A = adv_coef * A1 + adv_coef2 * A2
 and loss_value = loss_value1 + loss_value2.
 """
@@ -50,8 +51,6 @@ class A2CConfig(TwoStreamConfig):
     """Value loss weight."""
     normalize_advantage: bool = False
     """Standardise the advantages over the valid steps of each rollout."""
-    log_std_init: float = 0.0
-    """Initial log-std of the Gaussian policy (Box actions)."""
 
 
 def a2c_loss(
@@ -98,10 +97,8 @@ class A2C(RolloutGradient):
     def __init__(self, cfg: A2CConfig, obs_space, action_space, device, total_steps) -> None:
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: A2CConfig = cfg
-        # PPO's separate actor and critic MLPs (it reads cfg.net and cfg.log_std_init only)
-        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init, cfg.value_heads).to(
-            device
-        )
+        # PPO's separate actor and critic MLPs (from cfg.net and the Box-action exploration fields)
+        self.policy = ActorCritic.for_config(obs_space, action_space, cfg, cfg.value_heads).to(device)
         if cfg.value_heads == 2:
             self.stored_extras = ("logp", "value", "value2")
         self.params = list(self.policy.parameters())

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -72,6 +73,12 @@ class Algorithm(ABC):
         self, obs: torch.Tensor, deterministic: bool = False
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Actions for a batch (N, *obs); extras for storage."""
+
+    def outside_training(self) -> AbstractContextManager[Any]:
+        """Acting that is not part of training (evaluation, video, ``predict``) runs inside this, so
+        it cannot change the training run: a learner whose exploration carries state from one step to
+        the next (gSDE's noise matrices) keeps training's state aside meanwhile. Default: none to keep."""
+        return nullcontext()
 
     def random_actions(self, n: int) -> torch.Tensor:
         """Uniform actions (off-policy warm-up), drawn from torch's RNG so runs stay seeded."""

@@ -2,7 +2,8 @@
 
 Clipped surrogate objective, GAE advantages, optional clipped value loss, entropy bonus, advantage
 normalisation, global gradient clipping and linearly annealed learning rate / clip range.
-Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
+Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std,
+or gSDE (``sde``, ``nets/actor_critic.py``).
 
 Two reward streams (``value_heads`` 2, Burda et al. 2018, https://arxiv.org/abs/1810.12894): the
 rollout's ``rewards2`` gets its own value head and its own discount (``rollout.gamma2``) and its
@@ -13,6 +14,7 @@ returns run on across episode ends; the policy follows A = adv_coef * A1 + adv_c
 from __future__ import annotations
 
 from collections.abc import Iterable
+from contextlib import AbstractContextManager
 from typing import Any, ClassVar, Literal
 
 import torch
@@ -100,8 +102,6 @@ class PPOConfig(TwoStreamConfig):
     target_kl: float | None = Field(None, gt=0.0)
     """Stop the epochs at the first minibatch whose approximate KL to the rollout's policy exceeds
     1.5 x this, before its gradient step (SB3's rule); null never stops early."""
-    log_std_init: float = 0.0
-    """Initial log-std of the Gaussian policy (Box actions)."""
 
     @field_validator("clip", mode="before")
     @classmethod
@@ -151,9 +151,7 @@ class PPO(OnPolicyAlgorithm):
     def __init__(self, cfg: PPOConfig, obs_space, action_space, device, total_steps) -> None:
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: PPOConfig = cfg
-        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init, cfg.value_heads).to(
-            device
-        )
+        self.policy = ActorCritic.for_config(obs_space, action_space, cfg, cfg.value_heads).to(device)
         if cfg.value_heads == 2:
             self.stored_extras = ("logp", "value", "value2")
         self.params = list(self.policy.parameters())
@@ -167,7 +165,11 @@ class PPO(OnPolicyAlgorithm):
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         return self.policy.value(obs)
 
+    def outside_training(self) -> AbstractContextManager[Any]:
+        return self.policy.noise_kept()
+
     def update(self, rollout: Rollout) -> dict[str, float]:
+        self.policy.reset_noise()  # gSDE: the next rollout explores with new noise matrices
         cfg = self.cfg
         lr, clip = self.scheduled(cfg.lr), self.scheduled(cfg.clip)
         self.set_lr(self.optimizer, lr)

@@ -18,13 +18,15 @@ A second reward stream (the rollout's ``rewards2``, whose returns do not stop at
 its Monte-Carlo return G2_t = sum_k gamma2^k r2_{t+k} to the end of the rollout (no episode cut,
 autoreset steps skipped, tail 0: REINFORCE has one value head, which keeps learning the first
 stream's return only) to the weight: G_t - b(s_t) + G2_t.
-Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std.
+Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std,
+or gSDE (``sde``, ``nets/actor_critic.py``).
 """
 
 from __future__ import annotations
 
 from abc import abstractmethod
-from typing import ClassVar, Literal
+from contextlib import AbstractContextManager
+from typing import Any, ClassVar, Literal
 
 import torch
 from pydantic import Field
@@ -57,8 +59,6 @@ class ReinforceConfig(OnPolicyConfig):
     """Entropy bonus weight."""
     vf_coef: float = Field(0.5, ge=0.0)
     """Value (baseline) loss weight."""
-    log_std_init: float = 0.0
-    """Initial log-std of the Gaussian policy (Box actions)."""
 
 
 def masked_mean(x: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
@@ -143,7 +143,11 @@ class RolloutGradient(OnPolicyAlgorithm):
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         return self.policy.value(obs)
 
+    def outside_training(self) -> AbstractContextManager[Any]:
+        return self.policy.noise_kept()
+
     def update(self, rollout: Rollout) -> dict[str, float]:
+        self.policy.reset_noise()  # gSDE: the next rollout explores with new noise matrices
         cfg = self.cfg
         lr = self.scheduled(cfg.lr)
         self.set_lr(self.optimizer, lr)
@@ -177,9 +181,9 @@ class Reinforce(RolloutGradient):
     def __init__(self, cfg: ReinforceConfig, obs_space, action_space, device, total_steps) -> None:
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: ReinforceConfig = cfg
-        # PPO's separate actor and critic MLPs (it reads cfg.net and cfg.log_std_init only);
+        # PPO's separate actor and critic MLPs (from cfg.net and the Box-action exploration fields);
         # without a baseline the critic is never trained or used.
-        self.policy = ActorCritic(obs_space, action_space, cfg.net, cfg.log_std_init).to(device)
+        self.policy = ActorCritic.for_config(obs_space, action_space, cfg).to(device)
         self.params = list(self.policy.parameters())
         self.optimizer = self.adam(self.params, cfg)
 

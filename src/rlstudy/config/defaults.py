@@ -227,10 +227,11 @@ PENDULUM_TD3: dict[str, Any] = {
 MONTEZUMA_PPO: dict[str, Any] = {"algo": {"gamma": 0.999}}
 
 ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
-    # zoo ppo.yml Pendulum-v1 without gSDE (not implemented here): normalised obs and rewards, 4 envs,
-    # 1024-step rollouts, gamma 0.9, lr 1e-3, 10 epochs
+    # zoo ppo.yml Pendulum-v1, as it is: gSDE resampled every 4 steps, no normalisation, 4 envs,
+    # 1024-step rollouts, gamma 0.9, lr 1e-3, 10 epochs, 100k steps. (Without gSDE, normalised obs and
+    # rewards, lr 1e-3 or lin_1e-3 at 200k, the final agents missed -200 on 2 seeds of 3.)
     ("ppo", "Pendulum-v1"): {
-        "env": {"num_envs": 4, "normalize_obs": True, "normalize_reward": True},
+        "env": {"num_envs": 4},
         "algo": {
             "n_steps": 1024,
             "batch_size": 64,
@@ -240,8 +241,10 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "ent_coef": 0.0,
             "lr": 1e-3,
             "clip": 0.2,
+            "sde": True,
+            "sde_sample_freq": 4,
         },
-        "train": {"total_steps": 200_000, "eval_every": 20_000, "eval_episodes": 10},
+        "train": {"total_steps": 100_000, **CLASSIC_EVAL},
     },
     # zoo ppo.yml CartPole-v1
     ("ppo", "CartPole-v1"): {

@@ -79,7 +79,10 @@ class Collector:
         update_stats: bool = True,
         life_loss_terminal: bool = False,
         fire_after_life_loss: bool = False,
+        resuming: bool = False,
     ) -> None:
+        """``resuming``: a checkpoint's collector state replaces this first reset's, so its
+        observations do not count in the normaliser's statistics (which hold the checkpoint's)."""
         self.envs = envs
         self.n = envs.num_envs
         self.device = device
@@ -90,12 +93,13 @@ class Collector:
         self.update_stats = update_stats
         self.life_loss_terminal = life_loss_terminal
         self.fire_after_life_loss = life_loss_terminal and fire_after_life_loss
-        self.reset(seed)
+        self.reset(seed, count=not resuming)
 
-    def reset(self, seed: int | None) -> None:
-        """Start fresh episodes in every env."""
+    def reset(self, seed: int | None, count: bool = True) -> None:
+        """Start fresh episodes in every env; ``count``: their first observations update the
+        observation normaliser (when it updates at all)."""
         obs, info = self.envs.reset(seed=seed)
-        self.raw_obs, self.obs = self._prepare(obs)
+        self.raw_obs, self.obs = self._prepare(obs, update=count and self.update_stats)
         self.lives: np.ndarray | None = np.asarray(info["lives"]).copy() if "lives" in info else None
         self.rooms: list[set[int]] = [set() for _ in range(self.n)]
         self.resetting = np.zeros(self.n, dtype=bool)
@@ -126,10 +130,13 @@ class Collector:
         self.lives = None if s.get("lives") is None else np.asarray(s["lives"]).copy()
         self.rooms = [set(r) for r in s.get("rooms", [[] for _ in range(self.n)])]
 
-    def _prepare(self, obs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        """(raw, normalised) observations on the device (the same tensor without a normaliser)."""
+    def _prepare(self, obs: np.ndarray, update: bool | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """(raw, normalised) observations on the device (the same tensor without a normaliser);
+        ``update`` (default ``update_stats``): whether they update the normaliser's statistics."""
         t = obs_tensor(obs, self.device)
-        return t, t if self.obs_norm is None else self.obs_norm(t, update=self.update_stats)
+        if self.obs_norm is None:
+            return t, t
+        return t, self.obs_norm(t, update=self.update_stats if update is None else update)
 
     def step(self, policy: Policy) -> Step:
         obs, raw_obs = self.obs, self.raw_obs

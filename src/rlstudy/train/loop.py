@@ -166,6 +166,7 @@ class Trainer:
             clip_reward=atari and cfg.env.atari.clip_reward,
             life_loss_terminal=atari and cfg.env.atari.terminal_on_life_loss,
             fire_after_life_loss=atari and cfg.env.atari.fire_reset and waits_for_fire(envs, cfg.env.id),
+            resuming=resume is not None,
         )
         if resume is not None:
             truncate_logs(run_dir, progress.global_step)
