@@ -131,3 +131,15 @@ def test_log_std_has_one_entry_per_hidden_unit_and_action() -> None:
     net = network(log_std_init=-2.0)
     assert tuple(net.log_std.shape) == (8, 2)
     assert math.isclose(float(net.log_std.detach().mean()), -2.0)
+
+
+def test_box_turns_gsde_on_for_box_actions_only() -> None:
+    """``sde: box`` (what the PPO classic-control default sets): gSDE on Box actions, a categorical
+    policy on discrete ones, no error."""
+    from rlstudy.algos.ppo import PPOConfig
+
+    cfg = PPOConfig(sde="box")
+    assert ActorCritic.for_config(OBS, ACT, cfg).sde
+    discrete = ActorCritic.for_config(OBS, gym.spaces.Discrete(3), cfg)
+    assert not discrete.sde and discrete.discrete
+    assert not ActorCritic.for_config(OBS, ACT, PPOConfig()).sde

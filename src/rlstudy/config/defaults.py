@@ -64,9 +64,21 @@ DQN_ATARI_IM: dict[str, Any] = {
 CLASSIC_EVAL: dict[str, Any] = {"eval_every": 25_000, "eval_episodes": 10, "eval_envs": 10}
 
 FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
+    # ours: on Box actions, gSDE redrawn every 16 steps (the zoo uses gSDE for PPO on
+    # MountainCarContinuous-v0, with a recipe of its own). MountainCarContinuous-v0, 100k steps, final:
+    # without gSDE -0.0 (stands still; seed 0); with it 93.5 / 92.0 / 93.2 (seeds 0-2); redrawn every
+    # 4 steps -99.9 (seed 0). Discrete tasks are unaffected.
     ("ppo", "classic"): {
         "env": {"num_envs": 8},
-        "algo": {"n_steps": 256, "batch_size": 64, "epochs": 10, "lr": 3e-4, "gae_lambda": 0.95},
+        "algo": {
+            "n_steps": 256,
+            "batch_size": 64,
+            "epochs": 10,
+            "lr": 3e-4,
+            "gae_lambda": 0.95,
+            "sde": "box",
+            "sde_sample_freq": 16,
+        },
         "train": CLASSIC_EVAL,
     },
     # zoo atari: 8 envs, n_steps 128, 4 epochs, batch 256, lin_2.5e-4, clip lin_0.1, ent 0.01, and
@@ -109,9 +121,23 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # drifted to -229.8 at 100k steps; now -84.2 / -81.4 / -81.0 (seeds 0-2), MountainCar-v0 -131.8 /
     # -126.7 / -128.4 (before -200, seed 0). Pendulum-v1 is learnt by neither in 100k (-1670 before,
     # seed 0; -1408 now, seed 2): the zoo's A2C Pendulum recipe needs gSDE and 1M steps.
+    # Box actions: gSDE redrawn every 16 steps (zoo a2c.yml MountainCarContinuous-v0's), and SB3's
+    # default layer init where the zoo's gSDE recipes turn orthogonal init off. MountainCarContinuous-v0
+    # at 100k steps: -99.9 without gSDE (seeds 0-2) and with gSDE alone (seed 0); 92.7 / 92.7 / -99.9
+    # now. Without orthogonal init the discrete tasks stay where they were: Acrobot-v1 -76.5 / -88.5 /
+    # -88.5, MountainCar-v0 -128.7 / -125.3 / -130.9.
     ("a2c", "classic"): {
         "env": {"num_envs": 16, "normalize_obs": True, "normalize_reward": True},
-        "algo": {"n_steps": 5, "lr": 7e-4, "optimizer": "rmsprop", "gae_lambda": 1.0, "ent_coef": 0.0},
+        "algo": {
+            "n_steps": 5,
+            "lr": 7e-4,
+            "optimizer": "rmsprop",
+            "gae_lambda": 1.0,
+            "ent_coef": 0.0,
+            "sde": "box",
+            "sde_sample_freq": 16,
+            "net": {"ortho_init": False},
+        },
         "train": CLASSIC_EVAL,
     },
     # zoo a2c.yml MuJoCo (*mujoco-defaults): normalised obs and rewards, otherwise SB3's defaults (1 env)

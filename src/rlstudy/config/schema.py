@@ -106,12 +106,14 @@ class OnPolicyConfig(AlgoConfig):
     log_std_init: float = 0.0
     """Initial log-std of the Gaussian policy (Box actions); with ``sde``, of every entry of the
     noise matrix's standard deviation."""
-    sde: bool = False
+    sde: bool | Literal["box"] = False
     """Box actions: generalised state-dependent exploration (gSDE, Raffin et al. 2022,
     https://arxiv.org/abs/2005.05719) instead of independent noise at every step. The action is
     mean(s) + z(s) @ W, z(s) the actor's last hidden layer (no gradient through it), W a noise matrix
     drawn from N(0, exp(log_std)^2) per env and kept for ``sde_sample_freq`` steps, so exploration is
-    smooth in time; log pi is the Gaussian of std sqrt(z(s)^2 @ exp(log_std)^2) per action dim."""
+    smooth in time; log pi is the Gaussian of std sqrt(z(s)^2 @ exp(log_std)^2) per action dim.
+    true: gSDE (refused for discrete actions); "box": gSDE where the actions are Box and nothing
+    otherwise (what a default for both kinds of task sets); false: independent Gaussian noise."""
     sde_sample_freq: int = Field(-1, ge=-1)
     """With ``sde``: draw new noise matrices every this many steps; -1 (or 0) once per rollout."""
 

@@ -83,9 +83,11 @@ class ActorCritic(nn.Module):
     ) -> ActorCritic:
         """The network an on-policy config (``OnPolicyConfig``) asks for: its ``net``,
         ``log_std_init``, ``sde`` and ``sde_sample_freq``."""
-        if cfg.sde and not isinstance(action_space, gym.spaces.Box):
+        box = isinstance(action_space, gym.spaces.Box)
+        if cfg.sde is True and not box:
             raise RLStudyError(
-                f"algo.sde (gSDE) needs Box actions but this env has {action_space}; set algo.sde: false"
+                f"algo.sde (gSDE) needs Box actions but this env has {action_space}; set algo.sde: false "
+                "(or 'box': gSDE only where the actions are Box)"
             )
         return cls(
             obs_space,
@@ -93,7 +95,7 @@ class ActorCritic(nn.Module):
             cfg.net,
             cfg.log_std_init,
             value_heads,
-            sde=cfg.sde,
+            sde=box and cfg.sde in (True, "box"),
             sde_sample_freq=cfg.sde_sample_freq,
         )
 
