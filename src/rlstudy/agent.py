@@ -298,7 +298,7 @@ class Agent:
         def policy(obs: np.ndarray) -> np.ndarray:
             return self.predict(obs, deterministic=deterministic)
 
-        with isolated_rng(seed):
+        with isolated_rng(seed), self.algo.outside_training():
             result = record_episodes(self.config.env, policy, Path(path), episodes, seed, fps, progress, log)
         out = result.as_dict()
         out.update({"global_step": self.global_step, "deterministic": deterministic, "seed": seed})

@@ -4,7 +4,8 @@ only positive reward is at the flag. With Gaussian noise 0.1 TD3 stood still the
 50,000 steps, seed 0); with OU 0.5, `python benchmarks/bench_default_runs.py --pairs
 td3:MountainCarContinuous-v0 --seeds 0 --set train.total_steps=50000 --set algo.noise=ou --set
 algo.noise_std=0.5` ended at 93.4 (DDPG 94.0). About 8 minutes a run on one core. PPO's and A2C's
-classic-control defaults explore Box actions with gSDE (``algo.sde: box``, redrawn every 16 steps): PPO
+classic-control defaults explore Box actions with gSDE (``algo.sde: box``; PPO redraws the noise every 16
+steps, A2C at each 5-step rollout): PPO
 93.5 / 92.0 / 93.2 at 100,000 steps (seeds 0-2; -0.0 without gSDE, seed 0), A2C 92.7 / 92.7 / -99.9
 (-99.9 on each seed without), under a minute a run."""
 

@@ -63,7 +63,9 @@ def test_noise_is_held_for_sample_freq_steps_and_redrawn_after() -> None:
     for t in (1, 2, 4, 5):
         torch.testing.assert_close(acts[t], acts[t - 1])  # the same state, the same matrix: same action
     assert not torch.allclose(acts[3], acts[2]) and not torch.allclose(acts[6], acts[5])
-    assert not torch.allclose(acts[0][0], acts[0][1])  # each env its own matrix
+    same = obs[:1].expand(4, 3)
+    a = net.act(same)[0]  # 4 envs in one state: they act differently only through their own matrices
+    assert not torch.allclose(a[0], a[1]) and not torch.allclose(a[2], a[3])
 
 
 def test_once_per_rollout_until_reset_noise() -> None:
@@ -143,3 +145,17 @@ def test_box_turns_gsde_on_for_box_actions_only() -> None:
     discrete = ActorCritic.for_config(OBS, gym.spaces.Discrete(3), cfg)
     assert not discrete.sde and discrete.discrete
     assert not ActorCritic.for_config(OBS, ACT, PPOConfig()).sde
+
+
+def test_an_outer_noise_kept_gives_its_steps_one_schedule() -> None:
+    """A video calls predict (which keeps training's noise aside) at every frame inside one
+    ``outside_training``: the frames share its matrices instead of drawing new ones each step."""
+    net = network(freq=-1)
+    obs = torch.randn(1, 3)
+    train = net.act(obs)[0]
+    with net.noise_kept():
+        first = net.act(obs)[0]
+        with net.noise_kept():
+            again = net.act(obs)[0]
+    torch.testing.assert_close(again, first)
+    torch.testing.assert_close(net.act(obs)[0], train)

@@ -121,11 +121,11 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # drifted to -229.8 at 100k steps; now -84.2 / -81.4 / -81.0 (seeds 0-2), MountainCar-v0 -131.8 /
     # -126.7 / -128.4 (before -200, seed 0). Pendulum-v1 is learnt by neither in 100k (-1670 before,
     # seed 0; -1408 now, seed 2): the zoo's A2C Pendulum recipe needs gSDE and 1M steps.
-    # Box actions: gSDE redrawn every 16 steps (zoo a2c.yml MountainCarContinuous-v0's), and SB3's
-    # default layer init where the zoo's gSDE recipes turn orthogonal init off. MountainCarContinuous-v0
-    # at 100k steps: -99.9 without gSDE (seeds 0-2) and with gSDE alone (seed 0); 92.7 / 92.7 / -99.9
-    # now. Without orthogonal init the discrete tasks stay where they were: Acrobot-v1 -76.5 / -88.5 /
-    # -88.5, MountainCar-v0 -128.7 / -125.3 / -130.9.
+    # Box actions: gSDE, its noise redrawn at each 5-step rollout, and SB3's default layer init where
+    # the zoo's gSDE recipes turn orthogonal init off (for every task: the init is not per action kind).
+    # MountainCarContinuous-v0 at 100k steps: -99.9 without gSDE (seeds 0-2) and with gSDE alone (seed
+    # 0); 92.7 / 92.7 / -99.9 now. Without orthogonal init the discrete tasks stay where they were:
+    # Acrobot-v1 -76.5 / -88.5 / -88.5, MountainCar-v0 -128.7 / -125.3 / -130.9.
     ("a2c", "classic"): {
         "env": {"num_envs": 16, "normalize_obs": True, "normalize_reward": True},
         "algo": {
@@ -135,7 +135,6 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
             "gae_lambda": 1.0,
             "ent_coef": 0.0,
             "sde": "box",
-            "sde_sample_freq": 16,
             "net": {"ortho_init": False},
         },
         "train": CLASSIC_EVAL,
@@ -287,10 +286,11 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         },
         "train": {"total_steps": 100_000, **CLASSIC_EVAL},
     },
-    # zoo a2c.yml CartPole-v1 (n_envs 8, ent_coef 0, 5e5 steps; the rest SB3's defaults)
+    # zoo a2c.yml CartPole-v1 (n_envs 8, ent_coef 0, 5e5 steps; the rest SB3's defaults, orthogonal
+    # init included, which the classic family default turns off)
     ("a2c", "CartPole-v1"): {
         "env": {"num_envs": 8, "normalize_obs": False, "normalize_reward": False},
-        "algo": {"ent_coef": 0.0},
+        "algo": {"ent_coef": 0.0, "net": {"ortho_init": True}},
         "train": {"total_steps": 500_000, **CLASSIC_EVAL},
     },
     ("reinforce", "CartPole-v1"): {"train": {"total_steps": 300_000}},

@@ -68,7 +68,10 @@ class ActorCritic(nn.Module):
         self.sde = sde
         self.sde_sample_freq = sde_sample_freq
         self._noise: torch.Tensor | None = None  # gSDE: (N, hidden, A) noise matrices, one per env
-        self._noise_age = 0  # acting steps since they were drawn
+        self._noise_age = (
+            0  # acting steps since reset_noise (the rollout's start); redrawn at multiples of freq
+        )
+        self._kept = 0  # how deep inside noise_kept acting is
         if sde:
             if self.discrete:
                 raise ValueError("gSDE (algo.sde) needs Box actions")
@@ -135,13 +138,19 @@ class ActorCritic(nn.Module):
 
     @contextmanager
     def noise_kept(self) -> Iterator[None]:
-        """Acting inside this (evaluation, video) draws noise matrices of its own and leaves training's
-        as they were, so it does not change the training run."""
+        """Acting inside this (evaluation, video, ``predict``) draws noise matrices of its own, on the
+        same schedule, and leaves training's as they were, so it does not change the training run. Inside
+        an outer ``noise_kept`` it changes nothing (a video's steps share one schedule)."""
+        if self._kept:
+            yield
+            return
         kept = self._noise, self._noise_age
         self.reset_noise()
+        self._kept += 1
         try:
             yield
         finally:
+            self._kept -= 1
             self._noise, self._noise_age = kept
 
     def _sde_noise(self, z: torch.Tensor) -> torch.Tensor:
