@@ -16,13 +16,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
 
 import gymnasium as gym
 import torch
 from torch import nn
 
-from rlstudy.config.schema import NetConfig
+from rlstudy.config.schema import NetConfig, OnPolicyConfig
 from rlstudy.errors import RLStudyError
 from rlstudy.nets.cnn import ImageEncoder
 from rlstudy.nets.heads import (
@@ -68,9 +67,8 @@ class ActorCritic(nn.Module):
         self.sde = sde
         self.sde_sample_freq = sde_sample_freq
         self._noise: torch.Tensor | None = None  # gSDE: (N, hidden, A) noise matrices, one per env
-        self._noise_age = (
-            0  # acting steps since reset_noise (the rollout's start); redrawn at multiples of freq
-        )
+        # acting steps since reset_noise (the rollout's start); the matrices are redrawn at multiples of freq
+        self._noise_age = 0
         self._kept = 0  # how deep inside noise_kept acting is
         if sde:
             if self.discrete:
@@ -82,7 +80,7 @@ class ActorCritic(nn.Module):
 
     @classmethod
     def for_config(
-        cls, obs_space: gym.Space, action_space: gym.Space, cfg: Any, value_heads: int = 1
+        cls, obs_space: gym.Space, action_space: gym.Space, cfg: OnPolicyConfig, value_heads: int = 1
     ) -> ActorCritic:
         """The network an on-policy config (``OnPolicyConfig``) asks for: its ``net``,
         ``log_std_init``, ``sde`` and ``sde_sample_freq``."""

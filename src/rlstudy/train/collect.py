@@ -99,7 +99,7 @@ class Collector:
         """Start fresh episodes in every env; ``count``: their first observations update the
         observation normaliser (when it updates at all)."""
         obs, info = self.envs.reset(seed=seed)
-        self.raw_obs, self.obs = self._prepare(obs, update=count and self.update_stats)
+        self.raw_obs, self.obs = self._prepare(obs, update=count)
         self.lives: np.ndarray | None = np.asarray(info["lives"]).copy() if "lives" in info else None
         self.rooms: list[set[int]] = [set() for _ in range(self.n)]
         self.resetting = np.zeros(self.n, dtype=bool)
@@ -130,13 +130,11 @@ class Collector:
         self.lives = None if s.get("lives") is None else np.asarray(s["lives"]).copy()
         self.rooms = [set(r) for r in s.get("rooms", [[] for _ in range(self.n)])]
 
-    def _prepare(self, obs: np.ndarray, update: bool | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def _prepare(self, obs: np.ndarray, update: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         """(raw, normalised) observations on the device (the same tensor without a normaliser);
-        ``update`` (default ``update_stats``): whether they update the normaliser's statistics."""
+        they update the normaliser's statistics when ``update`` and ``update_stats`` both say so."""
         t = obs_tensor(obs, self.device)
-        if self.obs_norm is None:
-            return t, t
-        return t, self.obs_norm(t, update=self.update_stats if update is None else update)
+        return t, t if self.obs_norm is None else self.obs_norm(t, update=update and self.update_stats)
 
     def step(self, policy: Policy) -> Step:
         obs, raw_obs = self.obs, self.raw_obs
