@@ -129,11 +129,29 @@ CASES["ppo-sde"] = (
         "algo.sde_sample_freq=3",
     ],
 )
-ALGO = {"ppo": "ppo", "dqn": "dqn", "rainbow": "dqn", "sac": "sac", "ppo-sde": "ppo"}
-ENV = {"sac": "Pendulum-v1", "ppo-sde": "Pendulum-v1"}
+# SAC with gSDE: acting matrices redrawn every 3 steps and at every train_freq boundary (every 7
+# steps), so the checkpoint at 600 falls part-way through a matrix's life and must hold it; sampled
+# evaluations act with matrices of their own (``outside_training``).
+CASES["sac-sde"] = (
+    1200,
+    600,
+    [
+        "log.tensorboard=false",
+        "train.eval_every=300",
+        "train.eval_episodes=1",
+        "train.eval_deterministic=false",
+        "algo.learning_starts=200",
+        "algo.train_freq=7",
+        "algo.gradient_steps=2",
+        "algo.sde=true",
+        "algo.sde_sample_freq=3",
+    ],
+)
+ALGO = {"ppo": "ppo", "dqn": "dqn", "rainbow": "dqn", "sac": "sac", "ppo-sde": "ppo", "sac-sde": "sac"}
+ENV = {"sac": "Pendulum-v1", "ppo-sde": "Pendulum-v1", "sac-sde": "Pendulum-v1"}
 
 
-@pytest.mark.parametrize("case", ["ppo", "dqn", "rainbow", "sac", "ppo-sde"])
+@pytest.mark.parametrize("case", ["ppo", "dqn", "rainbow", "sac", "ppo-sde", "sac-sde"])
 def test_killed_and_resumed_equals_uninterrupted(tmp_path: Path, case: str) -> None:
     total, every, extra = CASES[case]
     algo, env_id = ALGO[case], ENV.get(case, "CartPole-v1")

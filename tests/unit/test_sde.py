@@ -14,6 +14,7 @@ import torch
 from rlstudy.config.schema import NetConfig
 from rlstudy.errors import RLStudyError
 from rlstudy.nets.actor_critic import SDE_EPS, ActorCritic
+from rlstudy.nets.heads import TanhGaussianActor
 
 OBS = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
 ACT = gym.spaces.Box(-2.0, 2.0, (2,), np.float32)
@@ -159,3 +160,121 @@ def test_an_outer_noise_kept_gives_its_steps_one_schedule() -> None:
             again = net.act(obs)[0]
     torch.testing.assert_close(again, first)
     torch.testing.assert_close(net.act(obs)[0], train)
+
+
+# --- SAC's actor with gSDE (``TanhGaussianActor(sde=True)``) -------------------------------------
+
+
+def sac_actor(freq: int = -1, log_std_init: float = -1.0) -> TanhGaussianActor:
+    torch.manual_seed(0)
+    return TanhGaussianActor(OBS, ACT, NetConfig(hidden=[16, 8]), True, log_std_init, freq)
+
+
+def test_sac_log_probability_is_the_squashed_gaussian_of_the_state_dependent_std() -> None:
+    """By hand: u = mean(s) + z(s) @ W, y = tanh(u), log pi(y) = log N(u; mean, std(s)) - log(1 - y^2)
+    per dim with std_j(s) = sqrt(sum_i z_i^2 exp(log_std_ij)^2 + eps); the action is center + scale * y."""
+    actor = sac_actor()
+    with torch.no_grad():
+        actor.log_std.copy_(torch.linspace(-1.5, 0.0, 16).view(8, 2))
+    obs = torch.randn(5, 3)
+    actor.draw_batch_noise()
+    actions, logp = actor.sample(obs)
+    z = actor.body(obs)
+    mean = actor.mean(z).clamp(-2.0, 2.0)
+    u = mean + z @ (actor.log_std.exp() * actor._batch_eps)
+    std = (z.pow(2) @ actor.log_std.exp().pow(2) + SDE_EPS).sqrt()
+    want = torch.distributions.Normal(mean, std).log_prob(u) - torch.log(1.0 - torch.tanh(u).pow(2))
+    torch.testing.assert_close(logp, want.sum(-1), atol=1e-4, rtol=1e-5)
+    torch.testing.assert_close(actions, 2.0 * torch.tanh(u))  # ACT is [-2, 2]: center 0, scale 2
+
+
+def test_sac_batch_noise_is_one_matrix_per_batch_and_reparameterised() -> None:
+    """Within a batch every row shares W (SB3: one draw per gradient step), a new draw changes it,
+    and the gradient of the sampled actions reaches log_std through W; the hidden layers get none
+    through the noise scale (z detached)."""
+    actor = sac_actor()
+    obs = torch.randn(4, 3)
+    actor.draw_batch_noise()
+    a1, _ = actor.sample(obs)
+    torch.testing.assert_close(actor.sample(obs)[0], a1)
+    actor.draw_batch_noise()
+    assert not torch.allclose(actor.sample(obs)[0], a1)
+    with torch.no_grad():
+        actor.mean.weight.zero_()
+        actor.mean.bias.zero_()
+    actor.sample(obs)[0].sum().backward()
+    assert actor.log_std.grad is not None and actor.log_std.grad.abs().sum() > 0
+    for p in actor.body.parameters():
+        assert p.grad is None or p.grad.abs().sum() == 0
+
+
+def test_sac_acting_holds_each_envs_matrix_for_sample_freq_steps() -> None:
+    actor = sac_actor(freq=3)
+    obs = torch.randn(4, 3)
+    acts = [actor.explore(obs) for _ in range(7)]
+    for t in (1, 2, 4, 5):
+        torch.testing.assert_close(acts[t], acts[t - 1])
+    assert not torch.allclose(acts[3], acts[2]) and not torch.allclose(acts[6], acts[5])
+    same = actor.explore(obs[:1].expand(4, 3))
+    assert not torch.allclose(same[0], same[1])  # one matrix per env
+    actor.noise.reset()
+    assert not torch.allclose(actor.explore(obs), acts[6])
+
+
+def test_sac_gsde_mean_is_clipped_before_the_tanh() -> None:
+    actor = sac_actor()
+    with torch.no_grad():
+        actor.mean.bias.fill_(50.0)
+    mean, _ = actor(torch.randn(3, 3))
+    assert float(mean.detach().max()) == TanhGaussianActor.MEAN_CLIP
+    torch.testing.assert_close(actor.mode(torch.randn(3, 3)), torch.full((3, 2), 2.0 * math.tanh(2.0)))
+
+
+@pytest.mark.parametrize("freq", [-1, 3])
+def test_sac_update_redraws_the_acting_matrices_only_without_a_sample_freq(freq: int) -> None:
+    """sde_sample_freq -1: SAC's acting matrices last until the next update (a train_freq boundary);
+    3: every 3 acting steps whatever the updates do. Acting inside ``outside_training`` leaves them
+    alone."""
+    from rlstudy.algos.sac import SAC, SACConfig
+    from rlstudy.data.replay import Transitions
+
+    torch.manual_seed(0)
+    cfg = SACConfig(sde=True, sde_sample_freq=freq, net=NetConfig(hidden=[16, 16]))
+    algo = SAC(cfg, OBS, ACT, "cpu", 1000)
+    obs = torch.randn(2, 3)
+    a = algo.act(obs)[0]
+    with algo.outside_training():
+        assert not torch.allclose(algo.act(obs)[0], a)
+    torch.testing.assert_close(algo.act(obs)[0], a)
+    b = 8
+    batch = Transitions(
+        obs=torch.randn(b, 3),
+        actions=torch.rand(b, 2) * 4 - 2,
+        rewards=torch.randn(b),
+        next_obs=torch.randn(b, 3),
+        terminated=torch.zeros(b),
+        truncated=torch.zeros(b),
+    )
+    held = algo.actor.noise.matrices
+    assert held is not None
+    algo.update(batch)
+    algo.act(obs)  # the third step of the matrix's life with freq 3
+    now = algo.actor.noise.matrices
+    assert now is not None and torch.equal(now, held) == (freq == 3)
+
+
+def test_sac_sde_state_survives_a_checkpoint() -> None:
+    from rlstudy.algos.sac import SAC, SACConfig
+
+    torch.manual_seed(0)
+    cfg = SACConfig(sde=True, sde_sample_freq=5, net=NetConfig(hidden=[16, 16]))
+    algo = SAC(cfg, OBS, ACT, "cpu", 1000)
+    obs = torch.randn(2, 3)
+    algo.act(obs)
+    algo.act(obs)
+    state = algo.state_dict()
+    want = [algo.act(obs)[0] for _ in range(4)]
+    other = SAC(cfg, OBS, ACT, "cpu", 1000)
+    other.load_state_dict(state)
+    got = [other.act(obs)[0] for _ in range(2)]  # the first two of the matrix's life left: same actions
+    torch.testing.assert_close(got, want[:2])

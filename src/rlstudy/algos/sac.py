@@ -20,6 +20,7 @@ Humanoid-v5, bounds +-0.4 in 17 dims, -15.6 alpha per step) and make staying ali
 from __future__ import annotations
 
 import copy
+from contextlib import AbstractContextManager
 from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
@@ -51,6 +52,17 @@ class SACConfig(ContinuousOffPolicyConfig):
     """auto: the initial temperature (SB3's default 1.0)."""
     target_entropy: float | Literal["auto"] = "auto"
     """auto: -dim(A); a number is an entropy of the squashed action in [-1, 1]^A, as SB3's."""
+    sde: bool = False
+    """Generalised state-dependent exploration (gSDE, Raffin et al. 2022, SB3's ``use_sde``): the
+    pre-tanh noise is z(s) @ W, z(s) the actor's last hidden layer and W a matrix per env drawn from
+    N(0, exp(log_std)^2) and held, so exploration is smooth in the state and lasts over many steps
+    (what a task like MountainCarContinuous needs); log_std is then a (hidden, A) parameter."""
+    sde_sample_freq: int = Field(-1, ge=-1)
+    """With ``sde``: draw new acting matrices every this many acting steps, across train_freq
+    boundaries (SB3 also redraws at every boundary, so its matrices never outlive train_freq steps);
+    -1 (or 0): at every train_freq boundary where the learner updates."""
+    log_std_init: float = -3.0
+    """With ``sde``: the initial value of every entry of log_std (SB3's SAC default -3)."""
 
     _positive_alpha = field_validator("alpha")(check_temperature)
 
@@ -96,7 +108,9 @@ class SAC(Algorithm):
     def __init__(self, cfg: SACConfig, obs_space, action_space, device, total_steps) -> None:
         super().__init__(cfg, obs_space, action_space, device, total_steps)
         self.cfg: SACConfig = cfg
-        self.actor = TanhGaussianActor(obs_space, action_space, cfg.net).to(device)
+        self.actor = TanhGaussianActor(
+            obs_space, action_space, cfg.net, cfg.sde, cfg.log_std_init, cfg.sde_sample_freq
+        ).to(device)
         self.critic = TwinQ(obs_space, action_space, cfg.net).to(device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_params = list(self.actor.parameters())
@@ -113,8 +127,11 @@ class SAC(Algorithm):
         self, obs: torch.Tensor, deterministic: bool = False
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         with torch.inference_mode():
-            actions = self.actor.mode(obs) if deterministic else self.actor.sample(obs)[0]
+            actions = self.actor.mode(obs) if deterministic else self.actor.explore(obs)
         return actions, {}
+
+    def outside_training(self) -> AbstractContextManager[Any]:
+        return self.actor.noise.kept()
 
     # --- the losses on a batch ------------------------------------------------------------------
     def critic_terms(self, batch: Transitions, alpha: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -137,6 +154,10 @@ class SAC(Algorithm):
 
     def update(self, batch: Transitions) -> dict[str, float]:
         cfg = self.cfg
+        if cfg.sde:
+            if cfg.sde_sample_freq <= 0:
+                self.actor.noise.reset()  # the steps after this boundary explore with new matrices
+            self.actor.draw_batch_noise()  # one W for this batch's targets and actor loss, as SB3
         alpha = self.temperature.alpha
         terms = self.critic_terms(batch, alpha)
         gradient_step(self.critic_optimizer, terms["loss_critic"], self.scheduled(cfg.lr), cfg.max_grad_norm)
@@ -164,7 +185,12 @@ class SAC(Algorithm):
         }
 
     def extra_state(self) -> dict[str, Any]:
-        return self.temperature.state_dict()
+        state = self.temperature.state_dict()
+        if self.cfg.sde:
+            state["sde_noise"] = self.actor.noise.state_dict()
+        return state
 
     def load_extra_state(self, state: dict[str, Any]) -> None:
         self.temperature.load_state_dict(state)
+        if self.cfg.sde:
+            self.actor.noise.load_state_dict(state["sde_noise"], self.device)

@@ -14,8 +14,7 @@ and ``act`` adds ``value2`` to its extras.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 
 import gymnasium as gym
 import torch
@@ -32,9 +31,9 @@ from rlstudy.nets.heads import (
     make_encoder,
 )
 from rlstudy.nets.mlp import mlp, mlp_out_dim
+from rlstudy.nets.sde import SDE_EPS, NoiseMatrices, sde_log_std
 
-SDE_EPS = 1e-6
-"""Added to gSDE's variance before the root (as SB3), so a zero hidden layer still gives a density."""
+__all__ = ["SDE_EPS", "ActorCritic"]
 
 
 class ActorCritic(nn.Module):
@@ -66,10 +65,8 @@ class ActorCritic(nn.Module):
         self.critic = mlp(enc.out_dim, hidden, value_heads, net.activation, ortho, out_gain=1.0)
         self.sde = sde
         self.sde_sample_freq = sde_sample_freq
-        self._noise: torch.Tensor | None = None  # gSDE: (N, hidden, A) noise matrices, one per env
-        # acting steps since reset_noise (the rollout's start); the matrices are redrawn at multiples of freq
-        self._noise_age = 0
-        self._kept = 0  # how deep inside noise_kept acting is
+        self.noise = NoiseMatrices(sde_sample_freq)
+        """gSDE: the acting noise matrices, one per env, redrawn every ``sde_sample_freq`` steps."""
         if sde:
             if self.discrete:
                 raise ValueError("gSDE (algo.sde) needs Box actions")
@@ -121,8 +118,7 @@ class ActorCritic(nn.Module):
         if not self.sde:
             return pi, self.log_std
         mean, z = self._mean_latent(pi)
-        var = z.pow(2) @ (2.0 * self.log_std).exp()
-        return mean, 0.5 * (var + SDE_EPS).log()
+        return mean, sde_log_std(z, self.log_std)
 
     def logp_entropy(self, pi: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         if self.discrete:
@@ -132,36 +128,12 @@ class ActorCritic(nn.Module):
 
     def reset_noise(self) -> None:
         """gSDE: the next act draws new noise matrices (the learner calls it when a rollout ends)."""
-        self._noise, self._noise_age = None, 0
+        self.noise.reset()
 
-    @contextmanager
-    def noise_kept(self) -> Iterator[None]:
-        """Acting inside this (evaluation, video, ``predict``) draws noise matrices of its own, on the
-        same schedule, and leaves training's as they were, so it does not change the training run. Inside
-        an outer ``noise_kept`` it changes nothing (a video's steps share one schedule)."""
-        if self._kept:
-            yield
-            return
-        kept = self._noise, self._noise_age
-        self.reset_noise()
-        self._kept += 1
-        try:
-            yield
-        finally:
-            self._kept -= 1
-            self._noise, self._noise_age = kept
-
-    def _sde_noise(self, z: torch.Tensor) -> torch.Tensor:
-        """z(s) @ W_env for a batch (N, hidden) -> (N, A), drawing W when due."""
-        n = z.shape[0]
-        freq = self.sde_sample_freq
-        due = self._noise is None or self._noise.shape[0] != n or (freq > 0 and self._noise_age % freq == 0)
-        if due:
-            std = self.log_std.exp()
-            self._noise = torch.randn((n, *std.shape), device=std.device) * std
-        self._noise_age += 1
-        assert self._noise is not None
-        return torch.bmm(z.unsqueeze(1), self._noise).squeeze(1)
+    def noise_kept(self) -> AbstractContextManager[None]:
+        """Acting inside this (evaluation, video, ``predict``) leaves training's noise matrices as they
+        were (``NoiseMatrices.kept``)."""
+        return self.noise.kept()
 
     def act(
         self, obs: torch.Tensor, deterministic: bool = False
@@ -177,7 +149,7 @@ class ActorCritic(nn.Module):
                 if deterministic:
                     actions = mean
                 elif self.sde:
-                    actions = mean + self._sde_noise(self._mean_latent(pi)[1])
+                    actions = mean + self.noise.noise(self._mean_latent(pi)[1], self.log_std)
                 else:
                     actions = mean + torch.randn_like(mean) * log_std.exp()
                 logp, _ = gaussian_logp_entropy(mean, log_std, actions)

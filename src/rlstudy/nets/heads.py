@@ -15,6 +15,7 @@ from rlstudy.config.schema import NetConfig
 from rlstudy.errors import RLStudyError
 from rlstudy.nets.cnn import Encoder, NatureCNN, ThesisCNN
 from rlstudy.nets.mlp import mlp, mlp_out_dim
+from rlstudy.nets.sde import NoiseMatrices, sde_log_std
 
 
 def is_image_space(space: gym.Space) -> bool:
@@ -208,26 +209,85 @@ def tanh_gaussian_sample(
 
 
 class TanhGaussianActor(BoundedModule):
-    """SAC's policy: an MLP body, then mean and log-std heads of the pre-tanh Gaussian (B, A)."""
+    """SAC's policy: an MLP body, then mean and log-std heads of the pre-tanh Gaussian (B, A).
 
-    def __init__(self, obs_space: gym.Space, action_space: gym.spaces.Box, net: NetConfig) -> None:
+    With ``sde`` (gSDE, ``nets/sde.py``, as SB3's SAC ``use_sde``): the log-std is a (hidden, A)
+    parameter instead of a head, the pre-tanh noise is z(s) @ W with z(s) the body's output (detached),
+    the mean is clipped to [-MEAN_CLIP, MEAN_CLIP] before the tanh (so the noise is not squashed away);
+    acting keeps one W per env (``noise``, redrawn every ``sde_sample_freq`` steps and when the learner
+    calls ``noise.reset()``); every batch the learner trains on uses one W of its own, drawn by
+    ``draw_batch_noise`` and reparameterised (the gradient reaches log_std through W as through log pi).
+    """
+
+    MEAN_CLIP = 2.0
+    """gSDE: |mean| bound before the tanh (SB3's clip_mean)."""
+
+    def __init__(
+        self,
+        obs_space: gym.Space,
+        action_space: gym.spaces.Box,
+        net: NetConfig,
+        sde: bool = False,
+        log_std_init: float = -3.0,
+        sde_sample_freq: int = -1,
+    ) -> None:
         super().__init__(action_space)
         self.encoder = make_encoder(obs_space, net)
         d = self.encoder.out_dim
         self.body = mlp(d, net.hidden, None, net.activation, net.ortho_init)
         h = mlp_out_dim(d, net.hidden)
-        self.mean = nn.Linear(h, flat_dim(action_space))
-        self.log_std = nn.Linear(h, flat_dim(action_space))
+        a = flat_dim(action_space)
+        self.mean = nn.Linear(h, a)
+        self.sde = sde
+        self.log_std: nn.Linear | nn.Parameter
+        if sde:
+            self.log_std = nn.Parameter(torch.full((h, a), float(log_std_init)))
+        else:
+            self.log_std = nn.Linear(h, a)
+        self.noise = NoiseMatrices(sde_sample_freq)
+        self._batch_eps: torch.Tensor | None = None  # gSDE: the standard-normal W / exp(log_std) of a batch
+
+    def _heads(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(mean, log_std, z): the pre-tanh Gaussian (B, A) each, and the body's output z (B, hidden)."""
+        x = self.body(self.encoder(obs))
+        log_std = self.log_std
+        if isinstance(log_std, nn.Linear):
+            return self.mean(x), log_std(x).clamp(LOG_STD_MIN, LOG_STD_MAX), x
+        mean = self.mean(x).clamp(-self.MEAN_CLIP, self.MEAN_CLIP)
+        z = x.detach()
+        return mean, sde_log_std(z, log_std), z
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(mean, log_std) of u, each (B, A); log_std clamped to [LOG_STD_MIN, LOG_STD_MAX]."""
-        x = self.body(self.encoder(obs))
-        return self.mean(x), self.log_std(x).clamp(LOG_STD_MIN, LOG_STD_MAX)
+        """(mean, log_std) of u, each (B, A); log_std clamped to [LOG_STD_MIN, LOG_STD_MAX] (gSDE: that
+        of z(s) @ W, ``sde_log_std``)."""
+        mean, log_std, _ = self._heads(obs)
+        return mean, log_std
+
+    def draw_batch_noise(self) -> None:
+        """gSDE: the next batches the learner samples actions for share a new W (SB3 draws one per
+        gradient step)."""
+        assert isinstance(self.log_std, nn.Parameter)
+        self._batch_eps = torch.randn_like(self.log_std)
 
     def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(actions (B, A) in env units, log pi (B,)), reparameterised."""
-        mean, log_std = self(obs)
-        return tanh_gaussian_sample(mean, log_std, self.center, self.scale)
+        mean, log_std, z = self._heads(obs)
+        if not self.sde:
+            return tanh_gaussian_sample(mean, log_std, self.center, self.scale)
+        if self._batch_eps is None:
+            self.draw_batch_noise()
+        assert isinstance(self.log_std, nn.Parameter) and self._batch_eps is not None
+        u = mean + z @ (self.log_std.exp() * self._batch_eps)
+        return self.center + self.scale * torch.tanh(u), tanh_gaussian_logp(u, mean, log_std)
+
+    def explore(self, obs: torch.Tensor) -> torch.Tensor:
+        """Actions for acting (B, A) in env units: a fresh Gaussian draw per step, or with gSDE each
+        env's held noise matrix."""
+        if not self.sde:
+            return self.sample(obs)[0]
+        assert isinstance(self.log_std, nn.Parameter)
+        mean, _, z = self._heads(obs)
+        return self.center + self.scale * torch.tanh(mean + self.noise.noise(z, self.log_std))
 
     def mode(self, obs: torch.Tensor) -> torch.Tensor:
         """The deterministic action center + scale * tanh(mean), (B, A)."""
