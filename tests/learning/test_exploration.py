@@ -12,19 +12,15 @@ for PPO with and without RND alike.
 Measured on 2 shared CPU cores with these settings (first step with return > 0.5, seeds 0 / 1 / 2;
 how to reproduce: run this file with ``-s``, which prints them):
   DQN + RND (coef 10)       42,125 / 35,426 / none      2 of 3: passes
-  DQN + ICM (coef 10)       none / none / (not run)     seed 0 also fails with coef 1, coef 30,
-                            intrinsic.lr 3e-3 or 3e-4, feature_dim 16, beta 0.5 or 1.0 (phi then
-                            a fixed random projection) and with phi scaled to unit length (seeds
-                            0-2): the 2-of-3 threshold is NOT met (marked xfail below, not lowered).
-                            The best of these episodes made 19 of the 20 right moves. What goes
-                            wrong, measured: without a unit scale phi's features grow as the
-                            inverse model trains, so the episodes' intrinsic return rises from 4 to
-                            52 over the run and the bonus tracks the features' growth, not novelty;
-                            with a unit scale the inverse loss online stays at ln 2 (chance) for the
-                            whole run. Offline, on 300 logged random episodes, the same module learns
-                            the inverse model within 1,500 updates and scores transitions into unseen
-                            cells 8-27x above seen ones, so the detector works and the online
-                            coupling with DQN is what fails.
+  DQN + ICM (coef 10)       19,235 / 53,801 / none      2 of 3: passes, with ICM's default
+                            ``encoder_loss: both`` (phi also learns from the forward loss, as the
+                            ICM authors' code). With phi trained by the inverse loss alone
+                            (``encoder_loss: inverse``, the only form before): none / none / (not
+                            run), and seed 0 also failed with coef 1, coef 30, intrinsic.lr 3e-3 or
+                            3e-4, feature_dim 16, beta 0.5 or 1.0 and with phi scaled to unit
+                            length; its features grew as the inverse model trained (the episodes'
+                            intrinsic return rose from 4 to 52 over the run), so the bonus tracked
+                            that growth rather than novelty.
   plain DQN                 none / none / none          passes
   PPO + RND, size 12        127,288 / none / 1,136      (then collects it 553 and 1,462 times)
   plain PPO, size 12        none / none / none          PPO + RND beats it: passes
@@ -107,13 +103,7 @@ def by_seed(algo: str, env_id: str, steps: int, tmp: Path, overrides: list[str],
     return found
 
 
-ICM_MISSES = pytest.mark.xfail(
-    reason="DQN + ICM found the Deep Sea 20 reward on 0 of 3 seeds within 60,000 steps (module docstring)",
-    strict=False,
-)
-
-
-@pytest.mark.parametrize("method", ["rnd", pytest.param("curiosity", marks=ICM_MISSES)])
+@pytest.mark.parametrize("method", ["rnd", "curiosity"])
 def test_dqn_with_im_finds_the_deepsea20_reward(tmp_path: Path, method: str) -> None:
     found = by_seed("dqn", "rlstudy/DeepSea20-v0", 60_000, tmp_path, [*DQN_DEEPSEA, *DQN_IM[method]], method)
     assert sum(v is not None for v in found.values()) >= 2, found

@@ -431,6 +431,29 @@ def test_icm_reward_scale_is_eta_over_two() -> None:
     assert torch.allclose(four.reward(batch), 4.0 * one.reward(batch))  # same seed, same networks
 
 
+@pytest.mark.parametrize("encoder_loss", ["both", "inverse"])
+def test_icm_encoder_learns_from_the_losses_encoder_loss_names(encoder_loss: str) -> None:
+    """``encoder_loss: both`` (the ICM authors' code): the forward loss's gradient reaches phi;
+    ``inverse``: phi's gradient in the module's update is lambda * (1 - beta) times the inverse
+    loss's alone (recorded by hooks during ``update``, against that gradient computed here)."""
+    m = module("curiosity", VEC, DISCRETE, encoder_loss=encoder_loss, beta=0.5, lam=0.1)
+    assert isinstance(m, Curiosity)
+    batch = synthetic(DISCRETE, (16,))
+    params = list(m.encoder.parameters())
+    phi, phi_next = m.encoder(batch.obs), m.encoder(batch.next_obs)
+    logits = m.inverse(torch.cat([phi, phi_next], dim=-1))
+    inverse_loss = torch.nn.functional.cross_entropy(logits, batch.actions)
+    want = torch.autograd.grad(0.1 * 0.5 * inverse_loss, params)
+    seen: dict[int, torch.Tensor] = {}
+    hooks = [p.register_hook(lambda g, k=k: seen.setdefault(k, g.clone())) for k, p in enumerate(params)]
+    m.update(batch)
+    for h in hooks:
+        h.remove()
+    got = [seen[k] for k in range(len(params))]
+    close = all(torch.allclose(g, w, atol=1e-7, rtol=1e-5) for g, w in zip(got, want, strict=True))
+    assert close == (encoder_loss == "inverse")
+
+
 @pytest.mark.parametrize("every", [1, 3])
 def test_update_every_trains_the_module_on_every_kth_batch(every: int) -> None:
     """``intrinsic.update_every``: the stage trains the module on batches 0, k, 2k, ... and gives

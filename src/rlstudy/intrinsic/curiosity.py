@@ -5,13 +5,21 @@
     inverse g      a_hat = g(phi(s), phi(s'))           logits (Discrete) or the action (Box, in [-1, 1])
     forward f      phi_hat(s') = f(phi(s), a)
     L_inverse      cross-entropy of g's logits (one log-softmax, inside the loss); MSE for Box actions
-    L_forward      1/2 ||f(phi(s), a) - phi(s')||^2            (eq. 5; phi(s) and phi(s') held fixed)
+    L_forward      1/2 ||f(phi(s), a) - phi(s')||^2            (eq. 5)
     loss           lambda * ((1 - beta) * L_inverse + beta * L_forward)   (eq. 7, without the policy term)
     reward         r_int = eta / 2 * ||f(phi(s), a) - phi(s')||^2         (eq. 6: eta multiplies)
 
-phi learns only from the inverse loss, so it keeps what the agent's actions change and drops what
-they cannot (section 2.2). Pixels enter as uint8 and are scaled by 1/255 inside the encoder; the
-reward is not rescaled.
+``encoder_loss`` says what trains phi. ``both`` (the default): eq. 7 minimised over every parameter,
+phi included, as the authors' code (no gradient stop in its forward loss), so phi is also pulled
+towards features its forward model can predict, which holds them still while the inverse model
+trains. ``inverse``: phi(s) and phi(s') are held fixed in L_forward and phi learns from the inverse
+loss alone (the inverse-dynamics features of Burda et al. 2018, "Large-Scale Study of
+Curiosity-Driven Learning"): it keeps what the agent's actions change and drops what they cannot
+(section 2.2), but its features keep growing as the inverse model trains, and the forward error,
+the reward, follows that growth as well as novelty (DQN on Deep Sea 20 within 60,000 steps:
+``inverse`` found the reward on none of seeds 0-1, ``both`` on 2 of seeds 0-2;
+tests/learning/test_exploration.py).
+Pixels enter as uint8 and are scaled by 1/255 inside the encoder; the reward is not rescaled.
 """
 
 from __future__ import annotations
@@ -49,6 +57,10 @@ class CuriosityConfig(IntrinsicMethodConfig):
     """Hidden widths of the encoder MLP (vectors), the inverse and the forward model."""
     activation: Literal["tanh", "relu", "elu"] = "relu"
     """Activation between hidden layers."""
+    encoder_loss: Literal["both", "inverse"] = "both"
+    """What trains the encoder phi: ``both`` losses (eq. 7 over every parameter, as the ICM authors'
+    code), or the ``inverse`` loss alone (phi held fixed in the forward loss: inverse-dynamics
+    features, as Burda et al. 2018's large-scale study; rlstudy's only form before this option)."""
     cnn: PixelEncoder = "nature"
     """Encoder on pixels: ``nature`` (the Nature DQN CNN, 512 features), ``thesis`` (its thesis
     variant, 128) or ``icm`` (the ICM paper's four 32x3x3/2 ELU convolutions on 42x42 frames, 288)."""
@@ -116,7 +128,9 @@ class Curiosity(IntrinsicReward):
             inverse_loss = nn.functional.cross_entropy(out, actions.long().reshape(-1))
         else:
             inverse_loss = (out - a).pow(2).sum(-1).mean()
-        forward_loss = 0.5 * self._forward_error(phi.detach(), a, phi_next.detach()).mean()
+        if cfg.encoder_loss == "inverse":
+            phi, phi_next = phi.detach(), phi_next.detach()
+        forward_loss = 0.5 * self._forward_error(phi, a, phi_next).mean()
         loss = cfg.lam * ((1.0 - cfg.beta) * inverse_loss + cfg.beta * forward_loss)
         self.step(loss, self.opt, list(self.nets.parameters()))
         return {
