@@ -195,9 +195,21 @@ FAMILY_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # one gradient step per env step, 100 warm-up steps; SAC lr 3e-4, TD3/DDPG lr 1e-3 and 400-300 nets).
     # Exploration noise_std is a fraction of the half-range (high - low) / 2: on the +-1 MuJoCo bounds it
     # equals the zoo's absolute noise_std.
+    # SAC on classic control explores with gSDE (the zoo's MountainCarContinuous setting), its matrices
+    # redrawn at every train_freq boundary: 32 gradient steps every 32 env steps (the same one update
+    # per env step). Without gSDE SAC stood still on MountainCarContinuous-v0 (final -0.0 at 50k steps,
+    # seed 0, the zoo's recipe there with gSDE off: -0.005); with it the family default ended at 94.1.
+    # Pendulum has its own entry, without gSDE.
     ("sac", "classic"): {
         "env": {"num_envs": 1},
-        "algo": {"lr": 3e-4, "batch_size": 256, "learning_starts": 100, "train_freq": 1, "gradient_steps": 1},
+        "algo": {
+            "lr": 3e-4,
+            "batch_size": 256,
+            "learning_starts": 100,
+            "train_freq": 32,
+            "gradient_steps": 32,
+            "sde": True,
+        },
         "train": {"eval_every": 5_000},
     },
     ("td3", "classic"): CLASSIC_TD3,
@@ -324,7 +336,11 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # env steps): acting costs one batched forward per 4 steps. Seeds 0-2: -200 reached at 16k/14k/20k
     # steps in 13.6/11.6/17.4 s (1 env: 14k/18k/16k in 15.5/21.7/20.6 s); whole run 21.6 s (1 env: 28 s);
     # final 20-episode returns -125.5/-125.0/-142.5, at 40k steps -118.3/-121.7/-139.4.
-    ("sac", "Pendulum-v1"): {**PENDULUM_SMALL, "env": {"num_envs": 4}},
+    ("sac", "Pendulum-v1"): {
+        **PENDULUM_SMALL,
+        "env": {"num_envs": 4},
+        "algo": {**PENDULUM_SMALL["algo"], "sde": False},
+    },
     # noise std 0.1 torque = 0.05 of the half-range 2 (as the zoo)
     ("td3", "Pendulum-v1"): PENDULUM_TD3,
     ("ddpg", "Pendulum-v1"): PENDULUM_TD3,
