@@ -53,8 +53,9 @@ class SACConfig(ContinuousOffPolicyConfig):
     target_entropy: float | Literal["auto"] = "auto"
     """auto: -dim(A); a number is an entropy of the squashed action in [-1, 1]^A, as SB3's."""
     sde: bool = False
-    """Generalised state-dependent exploration (gSDE, Raffin et al. 2022, SB3's ``use_sde``): the
-    pre-tanh noise is z(s) @ W, z(s) the actor's last hidden layer and W a matrix per env drawn from
+    """Generalised state-dependent exploration (gSDE, Raffin et al. 2022, as SB3's ``use_sde`` except
+    that z is detached, ``nets/heads.py`` TanhGaussianActor): the pre-tanh noise is z(s) @ W, z(s)
+    the actor's last hidden layer and W a matrix per env drawn from
     N(0, exp(log_std)^2) and held, so exploration is smooth in the state and lasts over many steps
     (what a task like MountainCarContinuous needs); log_std is then a (hidden, A) parameter."""
     sde_sample_freq: int = Field(-1, ge=-1)

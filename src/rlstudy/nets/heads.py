@@ -211,10 +211,12 @@ def tanh_gaussian_sample(
 class TanhGaussianActor(BoundedModule):
     """SAC's policy: an MLP body, then mean and log-std heads of the pre-tanh Gaussian (B, A).
 
-    With ``sde`` (gSDE, ``nets/sde.py``, as SB3's SAC ``use_sde``): the log-std is a (hidden, A)
-    parameter instead of a head, the pre-tanh noise is z(s) @ W with z(s) the body's output (detached),
-    the mean is clipped to [-MEAN_CLIP, MEAN_CLIP] before the tanh (so the noise is not squashed away);
-    acting keeps one W per env (``noise``, redrawn every ``sde_sample_freq`` steps and when the learner
+    With ``sde`` (gSDE, ``nets/sde.py``, SB3's SAC ``use_sde`` but for one point): the log-std is a
+    (hidden, A) parameter instead of a head, the pre-tanh noise is z(s) @ W with z(s) the body's output
+    detached, as in the on-policy learners (SB3's SAC lets the body learn through the noise too, its
+    ``learn_features=True``; rlstudy's SAC results with gSDE were measured with the detached form),
+    the mean is clipped to [-MEAN_CLIP, MEAN_CLIP] before the tanh (so the noise is not squashed
+    away); acting keeps one W per env (``noise``, redrawn every ``sde_sample_freq`` steps and when the learner
     calls ``noise.reset()``); every batch the learner trains on uses one W of its own, drawn by
     ``draw_batch_noise`` and reparameterised (the gradient reaches log_std through W as through log pi).
     """
