@@ -17,7 +17,7 @@ sessions; ``--report`` prints the table from it.
 Usage: python benchmarks/learn_deepsea.py [--algos dqn ppo a2c reinforce sac_discrete]
            [--methods none rnd curiosity empowerment] [--sizes 8 10 12 14 16 20 24 30 40]
            [--steps 200000] [--seed 0] [--set KEY=VALUE ...]
-       python benchmarks/learn_deepsea.py --report [--set KEY=VALUE ...]   # the table of one variant
+       python benchmarks/learn_deepsea.py --report [--seed 0] [--set KEY=VALUE ...]   # one variant's table
 """
 
 from __future__ import annotations
@@ -105,9 +105,9 @@ def load_runs() -> list[dict[str, Any]]:
     return [json.loads(line) for line in f.read_text().splitlines()] if f.exists() else []
 
 
-def report(runs: list[dict[str, Any]], steps: int, extra: list[str]) -> str:
+def report(runs: list[dict[str, Any]], steps: int, extra: list[str], seed: int = 0) -> str:
     """Markdown: per learner x method, the largest size solved, the first failure, and the steps
-    (of the runs made with the ``--set`` values ``extra``, none by default)."""
+    (of the runs of ``seed`` made with the ``--set`` values ``extra``, none by default)."""
     lines = [
         "| learner | method | largest N solved | first N not solved | steps to the first reward per N solved |",
         "|---|---|---:|---:|---|",
@@ -121,6 +121,7 @@ def report(runs: list[dict[str, Any]], steps: int, extra: list[str]) -> str:
                     if r["algo"] == algo
                     and r["method"] == method
                     and r["budget"] == steps
+                    and r["seed"] == seed
                     and r.get("set", []) == extra
                 ),
                 key=lambda r: r["size"],
@@ -156,7 +157,7 @@ def main() -> int:
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
     if args.report:
-        print(report(load_runs(), args.steps, args.extra))
+        print(report(load_runs(), args.steps, args.extra, args.seed))
         return 0
     RESULTS.mkdir(parents=True, exist_ok=True)
     done = {
