@@ -3,14 +3,15 @@ classic-control default (Ornstein-Uhlenbeck exploration noise 0.5) on MountainCa
 only positive reward is at the flag. With Gaussian noise 0.1 TD3 stood still there (final -0.0 at
 50,000 steps, seed 0); with OU 0.5, `python benchmarks/bench_default_runs.py --pairs
 td3:MountainCarContinuous-v0 --seeds 0 --set train.total_steps=50000 --set algo.noise=ou --set
-algo.noise_std=0.5` ended at 93.4 (DDPG 94.0). About 8 minutes a run on one core. SAC's classic-control
-default explores with gSDE (``algo.sde: true``, 32 gradient steps every 32 env steps, the matrices
-redrawn at each of those boundaries): without gSDE SAC stood still (final -0.0 at 50,000 steps, seed
-0); with it 94.1 (seed 0, 10 episodes; about 10 minutes a run on an idle core). PPO's and A2C's
-classic-control defaults explore Box actions with gSDE (``algo.sde: box``; PPO redraws the noise every 16
-steps, A2C at each 5-step rollout): PPO
-93.5 / 92.0 / 93.2 at 100,000 steps (seeds 0-2; -0.0 without gSDE, seed 0), A2C 92.7 / 92.7 / -99.9
-(-99.9 on each seed without), under a minute a run."""
+algo.noise_std=0.5` ended at 93.4 (DDPG 94.0). About 8 minutes a run on one core. SAC's
+classic-control default explores with gSDE (``algo.sde: true``, 32 gradient steps every 32 env steps,
+the matrices redrawn at each of those boundaries): without gSDE SAC stood still (final -0.0 at 50,000
+steps, seed 0); with it this check ended at 94.1 (seed 0; 15.6 minutes on a core shared with other
+jobs; seeds 1 and 2: 94.5 and 94.1 in 10-episode evaluations, BENCHMARKS.md). PPO's and A2C's
+classic-control defaults explore Box actions with gSDE (``algo.sde: box``; PPO redraws the noise
+every 16 steps, A2C at each 5-step rollout): PPO 93.5 / 92.0 / 93.2 at 100,000 steps (seeds 0-2;
+-0.0 without gSDE, seed 0), A2C 92.7 / 92.7 / -99.9 (-99.9 on each seed without), under a minute a
+run."""
 
 from __future__ import annotations
 
