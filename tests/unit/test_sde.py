@@ -13,8 +13,9 @@ import torch
 
 from rlstudy.config.schema import NetConfig
 from rlstudy.errors import RLStudyError
-from rlstudy.nets.actor_critic import SDE_EPS, ActorCritic
+from rlstudy.nets.actor_critic import ActorCritic
 from rlstudy.nets.heads import TanhGaussianActor
+from rlstudy.nets.sde import SDE_EPS
 
 OBS = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
 ACT = gym.spaces.Box(-2.0, 2.0, (2,), np.float32)

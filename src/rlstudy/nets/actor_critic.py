@@ -31,9 +31,7 @@ from rlstudy.nets.heads import (
     make_encoder,
 )
 from rlstudy.nets.mlp import mlp, mlp_out_dim
-from rlstudy.nets.sde import SDE_EPS, NoiseMatrices, sde_log_std
-
-__all__ = ["SDE_EPS", "ActorCritic"]
+from rlstudy.nets.sde import NoiseMatrices, sde_log_std
 
 
 class ActorCritic(nn.Module):
@@ -64,7 +62,6 @@ class ActorCritic(nn.Module):
         self.actor = mlp(enc.out_dim, hidden, out, net.activation, ortho, out_gain=0.01)
         self.critic = mlp(enc.out_dim, hidden, value_heads, net.activation, ortho, out_gain=1.0)
         self.sde = sde
-        self.sde_sample_freq = sde_sample_freq
         self.noise = NoiseMatrices(sde_sample_freq)
         """gSDE: the acting noise matrices, one per env, redrawn every ``sde_sample_freq`` steps."""
         if sde:

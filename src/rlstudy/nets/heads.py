@@ -216,9 +216,10 @@ class TanhGaussianActor(BoundedModule):
     detached, as in the on-policy learners (SB3's SAC lets the body learn through the noise too, its
     ``learn_features=True``; rlstudy's SAC results with gSDE were measured with the detached form),
     the mean is clipped to [-MEAN_CLIP, MEAN_CLIP] before the tanh (so the noise is not squashed
-    away); acting keeps one W per env (``noise``, redrawn every ``sde_sample_freq`` steps and when the learner
-    calls ``noise.reset()``); every batch the learner trains on uses one W of its own, drawn by
-    ``draw_batch_noise`` and reparameterised (the gradient reaches log_std through W as through log pi).
+    away); acting keeps one W per env (``noise``, redrawn every ``sde_sample_freq`` steps and when
+    the learner calls ``noise.reset()``); every batch the learner trains on uses one W of its own,
+    drawn by ``draw_batch_noise`` and reparameterised (the gradient reaches log_std through W as
+    through log pi).
     """
 
     MEAN_CLIP = 2.0
