@@ -12,7 +12,8 @@ with its classic-control family defaults (PPO 8 envs; A2C 16 with normalised obs
 nothing normalised in earlier runs, BENCHMARKS.md; REINFORCE 1 env; discrete SAC 1 env); each method
 with its own defaults. Every finished run is appended to
 ``benchmarks/results/deepsea/runs.jsonl`` and skipped when met again, so the grid can be spread over
-sessions; ``--report`` prints the table from it.
+sessions; a run stopped by a signal (SIGINT / SIGTERM) is appended too, marked ``stopped``, shown as a
+lower bound ("not found in X steps") and run again when met; ``--report`` prints the table from it.
 
 Usage: python benchmarks/learn_deepsea.py [--algos dqn ppo a2c reinforce sac_discrete]
            [--methods none rnd curiosity empowerment] [--sizes 8 10 12 14 16 20 24 30 40]
@@ -78,11 +79,9 @@ def run_one(algo: str, method: str, size: int, steps: int, seed: int, extra: lis
             overrides=[*overrides(algo, method), f"env.kwargs.size={size}", *extra],
         )
         agent.train(callbacks=[stop])
-        if stop.step is None and agent.global_step < steps:  # a signal stopped it: no result
-            agent.close()
-            raise SystemExit(
-                f"{algo} + {method}, N={size}: stopped at step {agent.global_step}, not recorded"
-            )
+        # stop.step is None short of the budget: a signal stopped the run. It is recorded as
+        # ``stopped`` (a lower bound: not found within steps_run), never as solved or failed.
+        stopped = stop.step is None and agent.global_step < steps
         out = {
             "algo": algo,
             "method": method,
@@ -90,6 +89,7 @@ def run_one(algo: str, method: str, size: int, steps: int, seed: int, extra: lis
             "seed": seed,
             "budget": steps,
             **({"set": extra} if extra else {}),
+            **({"stopped": True} if stopped else {}),
             "solved": stop.step is not None,
             "first_reward_step": stop.step,
             "steps_run": agent.global_step,
@@ -128,14 +128,24 @@ def report(runs: list[dict[str, Any]], steps: int, extra: list[str], seed: int =
             )
             if not rs:
                 continue
-            solved = [r for r in rs if r["solved"]]
-            failed = [r for r in rs if not r["solved"]]
+            finished = [r for r in rs if not r.get("stopped")]
+            solved = [r for r in finished if r["solved"]]
+            failed = [r for r in finished if not r["solved"]]
             best = max((r["size"] for r in solved), default=None)
             first_fail = min((r["size"] for r in failed), default=None)
             found = ", ".join(f"{r['size']}: {r['first_reward_step']:,}" for r in solved) or "-"
+            if first_fail is not None:
+                fail_cell = str(first_fail)
+            else:  # the longest stopped run above the largest solved size, if any: a lower bound
+                done_sizes = {r["size"] for r in finished}
+                stopped = [r for r in rs if r.get("stopped") and r["size"] not in done_sizes]
+                if stopped:
+                    r = max(stopped, key=lambda r: (r["steps_run"], -r["size"]))
+                    fail_cell = f"({r['size']}: not found in {r['steps_run']:,} steps, stopped)"
+                else:
+                    fail_cell = "(not reached yet)"
             lines.append(
-                f"| {algo} | {method} | {best if best is not None else 'none'} | "
-                f"{first_fail if first_fail is not None else '(not reached yet)'} | {found} |"
+                f"| {algo} | {method} | {best if best is not None else 'none'} | {fail_cell} | {found} |"
             )
     return "\n".join(lines)
 
@@ -163,6 +173,7 @@ def main() -> int:
     done = {
         (r["algo"], r["method"], r["size"], r["seed"], r["budget"], tuple(r.get("set", []))): r
         for r in load_runs()
+        if not r.get("stopped")  # a stopped run is run again
     }
     for algo in args.algos:
         for method in args.methods:
@@ -175,9 +186,15 @@ def main() -> int:
                     with (RESULTS / "runs.jsonl").open("a") as f:
                         f.write(json.dumps(r) + "\n")
                     print(f"    {r}", file=sys.stderr, flush=True)
+                    if r.get("stopped"):
+                        print(
+                            f"{algo} + {method}, N={size}: stopped, recorded as a lower bound",
+                            file=sys.stderr,
+                        )
+                        return 1
                 if not r["solved"]:
                     break  # larger sizes are harder: the first failure ends this learner x method
-    print(report(load_runs(), args.steps, args.extra))
+    print(report(load_runs(), args.steps, args.extra, args.seed))
     return 0
 
 
