@@ -14,7 +14,7 @@ greedy and sampled actions): mean score and the rooms entered over all its games
 Usage: python benchmarks/learn_montezuma.py --algo ppo --method rnd [--frames 2000000] [--seed 0]
            [--games 5] [--threads 1] [--set KEY=VALUE ...]
        python benchmarks/learn_montezuma.py --report      # Markdown table of every stored result
-Results: benchmarks/results/montezuma/<algo>_<method>_s<seed>.json
+Results: benchmarks/results/montezuma/<algo>_<method>_s<seed>[_<key>-<value> per --set].json
 """
 
 from __future__ import annotations
@@ -80,6 +80,7 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
         "method": a.method,
         "seed": a.seed,
         "overrides": overrides(a.threads, a.set),
+        **({"set": a.set} if a.set else {}),
         "gamma": agent.config.algo.gamma,
         "intrinsic": agent.config.intrinsic.model_dump(mode="json"),
         "frames": agent.global_step * 4,
@@ -96,6 +97,14 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def result_name(algo: str, method: str, seed: int, extra: list[str]) -> str:
+    """``ppo_rnd_s0.json``; a run with ``--set`` values gets them in its name
+    (``--set intrinsic.encoder_loss=inverse`` -> ``..._s0_encoder_loss-inverse.json``), so variants
+    of one algo x method x seed are kept side by side."""
+    tags = [item.split("=", 1)[0].rsplit(".", 1)[-1] + "-" + item.split("=", 1)[-1] for item in extra]
+    return "_".join([f"{algo}_{method}_s{seed}", *tags]) + ".json"
+
+
 def report() -> str:
     rows = [json.loads(p.read_text()) for p in sorted(RESULTS.glob("*.json"))]
     lines = [
@@ -106,8 +115,9 @@ def report() -> str:
     ]
     for r in rows:
         first = "-" if r["first_score_step"] is None else f"{r['first_score_step']:,}"
+        method = r["method"] + (f" ({', '.join(r['set'])})" if r.get("set") else "")
         lines.append(
-            f"| {r['algo'].upper()} | {r['method']} | {r['seed']} | {r['frames']:,} | {r['episodes']:,} | "
+            f"| {r['algo'].upper()} | {method} | {r['seed']} | {r['frames']:,} | {r['episodes']:,} | "
             f"{r['best_score']:.0f} | {r['scoring_episodes']} | {first} | {r['max_rooms_in_an_episode']} | "
             f"{r['greedy_mean']:.0f} / {r['greedy_rooms']} | {r['sampled_mean']:.0f} / {r['sampled_rooms']} | "
             f"{r['train_seconds'] / 3600:.2f} |"
@@ -132,7 +142,7 @@ def main() -> int:
         return 0
     result = run(a)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    out = RESULTS / f"{a.algo}_{a.method}_s{a.seed}.json"
+    out = RESULTS / result_name(a.algo, a.method, a.seed, a.set)
     out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps({k: v for k, v in result.items() if not k.endswith("returns")}))
     return 0
