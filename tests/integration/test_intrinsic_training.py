@@ -126,12 +126,19 @@ PIXEL = {
         [*PIXEL_DQN, "env.num_envs=2", "algo.n_step=3", "algo.prioritized=true"],
         96,
     ),
+    "sac-curiosity-box": (  # Box actions on pixels: ALE's continuous joystick, Box actions in the frame replay
+        "sac",
+        "curiosity",
+        [*PIXEL_DQN, "env.num_envs=1", "env.kwargs.continuous=true", "algo.n_step=2", "intrinsic.cnn=icm"],
+        64,
+    ),
 }
 
 
 @pytest.mark.parametrize("case", list(PIXEL))
 def test_pixel_learners_train_with_im(tmp_path: Path, case: str) -> None:
-    """One pixel case per family on ALE Pong: the module's own CNN learns from uint8 frame stacks."""
+    """One pixel case per family on ALE Pong (on-policy, off-policy with Discrete actions, off-policy
+    with Box actions): the module's own CNN learns from uint8 frame stacks."""
     algo, method, extra, steps = PIXEL[case]
     agent = rlstudy.create(
         algo,

@@ -244,6 +244,32 @@ def test_windows_stop_at_the_newest_step_even_where_older_slots_would_follow() -
     assert b.horizon is not None and b.horizon.tolist() == [2.0, 1.0, 3.0, 3.0]
 
 
+@pytest.mark.parametrize("windows", [False, True])
+def test_frame_replay_keeps_box_actions(windows: bool) -> None:
+    """Box actions on pixels (ALE's continuous joystick): stored as float32 of their shape, given back
+    as they were stored, 1-step and per-step windows alike; each costs 4 bytes a component."""
+    fr = FrameReplay(
+        10, (4, 2, 2), 1, CPU, n_actions=1, n_step=2, gamma=GAMMA, windows=windows, action_shape=(3,)
+    )
+    f = torch.tensor([False])
+    acts = [torch.tensor([[0.25 * v, -0.5, 1.5 + v]]) for v in range(3)]
+    for v in range(3):
+        stack = torch.as_tensor(np.stack([frame_of(max(v - 3 + i, 0)) for i in range(4)]))[None]
+        nxt = torch.as_tensor(np.stack([frame_of(max(v - 2 + i, 0)) for i in range(4)]))[None]
+        fr.add(stack, acts[v], torch.tensor([1.0]), nxt, f, f)
+    b = fr.gather(np.arange(3))
+    assert b.actions.dtype == torch.float32
+    want = torch.cat(acts)
+    if windows:  # (B, n, 3): each row's window of 2, the last step's window cut at the newest step
+        assert b.actions.shape == (3, 2, 3)
+        torch.testing.assert_close(b.actions[:, 0], want, rtol=0, atol=0)
+        torch.testing.assert_close(b.actions[:2, 1], want[1:], rtol=0, atol=0)
+    else:
+        torch.testing.assert_close(b.actions, want, rtol=0, atol=0)
+    discrete = FrameReplay(10, (4, 2, 2), 1, CPU, n_actions=4)
+    assert fr.bytes_per_transition() == discrete.bytes_per_transition() + (12 - 2)
+
+
 @pytest.mark.parametrize("kind", ["plain", "frames"])
 def test_a_lost_life_ends_the_window_though_the_game_goes_on(kind: str) -> None:
     """Atari's life-loss termination: the env's stream (and the frame replay's episode) runs on

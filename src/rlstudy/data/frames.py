@@ -33,9 +33,12 @@ FRAME_SLACK = 1.01
 META_BYTES = 2 + 8 + 8 + 1 + 1 + 1  # action (int16), frame position, episode start, flags, env, pad
 
 
-def frame_replay_bytes(capacity: int, frame_shape: tuple[int, ...], num_envs: int) -> int:
+def frame_replay_bytes(
+    capacity: int, frame_shape: tuple[int, ...], num_envs: int, action_shape: tuple[int, ...] | None = None
+) -> int:
     per_env = math.ceil(capacity / num_envs * FRAME_SLACK) + 8
-    return num_envs * per_env * int(np.prod(frame_shape)) + capacity * (META_BYTES + 4)
+    box = 0 if action_shape is None else 4 * int(np.prod(action_shape)) - 2  # float32 instead of int16
+    return num_envs * per_env * int(np.prod(frame_shape)) + capacity * (META_BYTES + 4 + box)
 
 
 class FrameReplay:
@@ -46,7 +49,8 @@ class FrameReplay:
     with a lost life reported as terminated the acting stack goes on across it, and so must the
     rebuilt one. A step that is not a transition (``valid`` False) mid-episode, such as the FIRE a
     lost life needs, still moves the env's frames on. ``n_step``, ``gamma`` and ``windows`` as for
-    ``ReplayBuffer``.
+    ``ReplayBuffer``. Actions are Discrete indices (int16) unless ``action_shape`` is given: Box
+    actions of that shape, stored as float32 (ALE's continuous mode; 12 bytes a transition for its 3).
     """
 
     def __init__(
@@ -59,17 +63,18 @@ class FrameReplay:
         n_step: int = 1,
         gamma: float = 0.99,
         windows: bool = False,
+        action_shape: tuple[int, ...] | None = None,
     ) -> None:
         self.k = obs_shape[0]
         self.frame_shape = tuple(obs_shape[1:])
-        need = frame_replay_bytes(capacity, self.frame_shape, num_envs)
+        need = frame_replay_bytes(capacity, self.frame_shape, num_envs, action_shape)
         free = available_memory_bytes()
         if free is not None and need > 0.9 * free:
             raise RLStudyError(
                 f"frame replay of {capacity:,} transitions needs about {need / 2**30:.2f} GiB but only "
                 f"{free / 2**30:.2f} GiB is available; lower algo.buffer_size"
             )
-        if n_actions > 32767:
+        if action_shape is None and n_actions > 32767:
             raise RLStudyError("frame replay stores actions as int16; this env has too many actions")
         self.capacity, self.num_envs, self.device = capacity, num_envs, device
         self.n_step, self.gamma, self.windows = n_step, gamma, windows
@@ -78,7 +83,12 @@ class FrameReplay:
         self.written = np.zeros(num_envs, dtype=np.int64)  # frames ever written per env
         self.open = np.zeros(num_envs, dtype=bool)  # env has an episode in progress in the buffer
         self.start = np.zeros(num_envs, dtype=np.int64)  # absolute index of that episode's first frame
-        self.actions = np.zeros(capacity, dtype=np.int16)
+        self.action_shape = action_shape
+        self.actions = (
+            np.zeros(capacity, dtype=np.int16)
+            if action_shape is None
+            else np.zeros((capacity, *action_shape), dtype=np.float32)
+        )
         self.rewards = np.zeros(capacity, dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=np.bool_)
         self.truncated = np.zeros(capacity, dtype=np.bool_)
@@ -209,7 +219,7 @@ class FrameReplay:
         batch = self._batch(slots.reshape(-1), slots.reshape(-1), self.rewards[slots.reshape(-1)], None)
         return Transitions(
             obs=batch.obs.reshape(b, n, *batch.obs.shape[1:]),
-            actions=batch.actions.reshape(b, n),
+            actions=batch.actions.reshape(b, n, *batch.actions.shape[1:]),
             rewards=batch.rewards.reshape(b, n),
             next_obs=batch.next_obs.reshape(b, n, *batch.next_obs.shape[1:]),
             terminated=batch.terminated.reshape(b, n),
@@ -228,7 +238,9 @@ class FrameReplay:
         nxt = self._stacks(last, self.frame[last] + 1)
         return Transitions(
             obs=torch.from_numpy(obs).to(dev),
-            actions=torch.from_numpy(self.actions[first].astype(np.int64)).to(dev),
+            actions=torch.from_numpy(
+                self.actions[first].astype(np.int64 if self.action_shape is None else np.float32)
+            ).to(dev),
             rewards=torch.from_numpy(rewards).to(dev),
             next_obs=torch.from_numpy(nxt).to(dev),
             terminated=torch.from_numpy(self.terminated[last].astype(np.float32)).to(dev),

@@ -45,6 +45,21 @@ class FireReset(gym.Wrapper):
         return obs, info
 
 
+class ContinuousResetActions(gym.Wrapper):
+    """ALE's continuous mode (``env.kwargs.continuous: true``: Box actions (radius, theta, fire)) on the
+    Gymnasium path: the reset wrappers above it press NOOP (0) and FIRE (1) as action indices, which
+    the continuous env refuses; this turns those two indices into their joystick arrays and passes
+    every other action through. The fast path does the same in C++."""
+
+    NOOP = np.zeros(3, np.float32)
+    FIRE = np.array([0.0, 0.0, 1.0], np.float32)
+
+    def step(self, action: Any):
+        if isinstance(action, (int, np.integer)):
+            action = {0: self.NOOP, 1: self.FIRE}[int(action)]
+        return self.env.step(action)
+
+
 class RoomInfo(gym.Wrapper):
     """Montezuma's Revenge: ``info["room"]`` is the room the agent is in after each step and reset."""
 
@@ -146,6 +161,8 @@ def make_single(cfg: EnvConfig, render_mode: str | None) -> gym.Env:
     max_steps = cfg.max_episode_steps or 108_000 // a.frame_skip
     kwargs["max_num_frames_per_episode"] = max_steps * a.frame_skip + (1 if a.fire_reset else 0)
     env = gym.make(cfg.id, render_mode=render_mode, max_episode_steps=None, **kwargs)
+    if getattr(env.unwrapped, "continuous", False):
+        env = ContinuousResetActions(env)
     if "MontezumaRevenge" in cfg.id:
         env = RoomInfo(env)
     if a.fire_reset:
