@@ -368,6 +368,7 @@ def test_thesis_preset_carries_values_per_method() -> None:
         (["intrinsic.name=rndd"], "did you mean 'rnd'"),
         (["intrinsic.name=rnd", "intrinsic.beta=0.2"], "'beta' belongs to curiosity"),
         (["intrinsic.name=curiosity", "intrinsic.coef=-1"], "coef must be >= 0"),
+        (["intrinsic.rnd.init_steps=5"], "choose the method with intrinsic.name=rnd"),
     ],
 )
 def test_bad_intrinsic_config_is_a_config_error(overrides: list[str], needle: str) -> None:

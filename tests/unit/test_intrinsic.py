@@ -247,7 +247,7 @@ def test_empowerment_of_the_grid_centre_exceeds_a_corner(bound: str) -> None:
 def test_empowerment_separates_control_from_noise() -> None:
     env = ControllabilityEnv(n_actions=4, n_noise=4)
     obs, _ = env.reset(seed=0)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(1)  # not 0: the env draws its noise from a PCG64 seeded 0 too
     o, a, n = [], [], []
     for _ in range(512):
         action = int(rng.integers(0, 4))
@@ -269,6 +269,62 @@ def test_empowerment_separates_control_from_noise() -> None:
     assert estimates["control"] > 1.0, estimates  # true value log 4 = 1.39
     assert estimates["noise"] < 0.2, estimates  # true value 0
     assert estimates["control"] > estimates["noise"] + 0.8, estimates
+
+
+@pytest.mark.parametrize(("bound", "act_space"), [("js", DISCRETE), ("dv", DISCRETE), ("js", BOX)])
+def test_empowerment_pointwise_reward_by_hand(bound: str, act_space: gym.Space) -> None:
+    """reward: pointwise pays weight * (g(s, a, s') - log mean_a' exp g(s, a', s')), g the critic's log
+    ratio (beta * T for the JS critic), a' every action (Box: K fixed points spread uniformly over the
+    action box in feature space), computed here one reference action at a time."""
+    m = module("empowerment", VEC, act_space, reward="pointwise", bound=bound, softplus_beta=2.0)
+    assert isinstance(m, Empowerment)
+    batch = synthetic(act_space, (7,))
+    for _ in range(5):  # away from the initial weights
+        m.update(batch)
+    scale = 1.0 if bound == "dv" else 2.0
+    if isinstance(act_space, gym.spaces.Discrete):
+        refs = list(torch.eye(int(act_space.n)))
+    else:  # Box(-2, 2): features in [-1, 1]; the fixed normal draws mapped through the normal CDF
+        refs = [2 * torch.distributions.Normal(0.0, 1.0).cdf(e) - 1 for e in m.eval_eps]
+        assert all(float(r.abs().max()) <= 1.0 for r in refs)
+    with torch.no_grad():
+        z, z_next = m.encoder(batch.obs), m.encoder(batch.next_obs)
+        g = torch.stack([scale * m.critic(z, r.expand(7, -1), z_next) for r in refs], dim=-1)
+        real = scale * m.critic(z, m.action_features(batch.actions), z_next)
+        want = m.cfg.weight * (real - torch.log(g.exp().mean(-1)))
+    torch.testing.assert_close(m.reward(batch), want, rtol=1e-5, atol=1e-7)
+    r, _ = m.reward_and_update(batch)  # the same reward before the step
+    torch.testing.assert_close(r, want, rtol=1e-5, atol=1e-7)
+
+
+def test_empowerment_pointwise_reward_pays_for_control() -> None:
+    """On the controllability toy's controllable part, the pointwise reward of the steps taken is
+    about log 4 (times the weight) and well above that of the same steps with their actions swapped
+    for others; on the noise part it is about 0 either way."""
+    env = ControllabilityEnv(n_actions=4, n_noise=4)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(1)  # not 0: the env draws its noise from a PCG64 seeded 0 too
+    o, a, n = [], [], []
+    for _ in range(512):
+        action = int(rng.integers(0, 4))
+        nxt, *_ = env.step(action)
+        o.append(obs)
+        a.append(action)
+        n.append(nxt)
+        obs = nxt
+    o_t, a_t, n_t = torch.as_tensor(np.array(o)), torch.as_tensor(a), torch.as_tensor(np.array(n))
+    part = gym.spaces.Box(0.0, 1.0, shape=(4,), dtype=np.float32)
+    paid = {}
+    for label, cols in {"control": slice(0, 4), "noise": slice(4, 8)}.items():
+        m = module("empowerment", part, env.action_space, reward="pointwise", weight=1.0)
+        batch = IMBatch(o_t[:, cols], a_t, n_t[:, cols])
+        for _ in range(300):
+            m.update(batch)
+        wrong = IMBatch(o_t[:, cols], (a_t + 1) % 4, n_t[:, cols])
+        paid[label] = (float(m.reward(batch).mean()), float(m.reward(wrong).mean()))
+    assert paid["control"][0] > 1.0, paid  # log 4 = 1.39
+    assert paid["control"][0] > paid["control"][1] + 2.0, paid
+    assert abs(paid["noise"][0]) < 0.2 and abs(paid["noise"][1]) < 0.2, paid
 
 
 # --- every method on every kind of input ------------------------------------------------------------

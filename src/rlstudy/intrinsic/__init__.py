@@ -47,6 +47,13 @@ def parse_intrinsic(data: dict[str, Any] | None) -> IntrinsicMethodConfig:
     cfg_cls = INTRINSIC[name][0]
     fields = cfg_cls.model_fields
     for key in data:
+        if key in INTRINSIC and key != "none":  # intrinsic.rnd.init_steps: a nested section per method
+            own = [k for k in INTRINSIC[key][0].model_fields if k not in IntrinsicMethodConfig.model_fields]
+            raise ConfigError(
+                f"unknown config key intrinsic.{key}: choose the method with intrinsic.name={key} (or --im "
+                f"{key}); its keys sit directly under intrinsic (e.g. intrinsic.{own[0]}), and a file may "
+                f"carry values per method under by_intrinsic.{key}.intrinsic"
+            )
         if key not in fields:
             owners = [m for m, (c, _) in INTRINSIC.items() if m != name and key in c.model_fields]
             elsewhere = f"; {key!r} belongs to {' and '.join(owners)}" if owners else ""

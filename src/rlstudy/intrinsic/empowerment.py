@@ -26,14 +26,22 @@ The networks, each trained (one Adam over all of them):
                state, marginal pairs by shuffling them within the state.
 
     E_hat(s)   the DV bound under omega at s (nats; with the JS critic, T * beta is the log ratio)
-    reward     r_int(s, a, s') = weight * E_hat(s'): the agent is paid for reaching states where its
-               next action has influence.
+    reward     ``reward: state`` (default): r_int(s, a, s') = weight * E_hat(s'), the agent is paid for
+               reaching states where its next action has influence (the thesis's eq. 4.14 pays
+               eta * max_omega I(S', A | S), a quantity of the state, not of the step taken);
+               ``reward: pointwise``: weight times the pointwise bound of the step itself,
+                   g(s, a, s') - log mean_a' exp g(s, a', s')
+               with g the critic's log ratio and a' every action (Box: K fixed points spread over
+               the action box), the log ratio of p(s' | s, a) to p(s' | s) under a uniform choice of
+               action; its mean over uniformly drawn actions is the DV bound for that source. It
+               pays for steps whose outcome the action taken tells apart from the other actions'.
 
 No target networks (the thesis code declared two and never used them).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -62,6 +70,9 @@ class EmpowermentConfig(IntrinsicMethodConfig):
     """Softplus scale beta of the Jensen-Shannon bound (the thesis's 1)."""
     weight: float = Field(0.01, gt=0.0)
     """Reward scale: r_int = weight * empowerment estimate (the thesis's 0.01)."""
+    reward: Literal["state", "pointwise"] = "state"
+    """What a step earns: ``state`` the estimate E_hat(s') of the state reached, ``pointwise`` the
+    pointwise MINE bound of the transition (s, a, s') taken."""
     action_samples: int = Field(8, ge=2)
     """Box actions: source-policy samples per state for the estimate (Discrete sums over all actions)."""
     feature_dim: int = Field(64, ge=1)
@@ -208,8 +219,36 @@ class Empowerment(IntrinsicReward):
         flat = obs.reshape(-1, *obs.shape[len(lead) :])
         return self._model_bound(self.encoder(flat)).reshape(lead)
 
+    def _reference_actions(self) -> torch.Tensor:
+        """The actions a' (K, A) the pointwise bound compares the one taken with, each weighted 1 / K:
+        every action (Discrete); K fixed points spread uniformly over the action box in feature space,
+        [-1, 1]^A, made from ``eval_eps`` (bounded Box), or ``eval_eps`` itself (unbounded Box)."""
+        if self.discrete:
+            return self.eye
+        if self.bounded_actions:
+            return torch.erf(self.eval_eps / 2**0.5)  # N(0, 1) -> uniform on [-1, 1]
+        return self.eval_eps
+
+    def _pointwise(self, z: torch.Tensor, actions: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
+        """The pointwise bound of real transitions (B,): g(z, a, z') - log mean_a' exp g(z, a', z'), g the
+        critic's log ratio, a' the reference actions: the log ratio of p(s' | s, a) to p(s' | s) under
+        a uniform choice of action, by the critic. Where s' does not depend on the action, g does not
+        either (at the critic's optimum) and the reward is 0."""
+        ref = self._reference_actions()
+        g_all = self._log_ratio(self.critic.grid(z, ref.expand(z.shape[0], -1, -1), z_next[:, None]))
+        g_real = self._log_ratio(self.critic(z, self.action_features(actions), z_next))
+        return g_real - (torch.logsumexp(g_all.squeeze(-1), dim=-1) - math.log(ref.shape[0]))
+
+    def _reward_of(self, z: torch.Tensor, actions: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
+        if self.cfg.reward == "pointwise":
+            return self.cfg.weight * self._pointwise(z, actions, z_next)
+        return self.cfg.weight * self._model_bound(z_next)
+
     def _reward(self, batch: IMBatch) -> torch.Tensor:
-        return self.cfg.weight * self._model_bound(self.encoder(batch.next_obs))
+        if self.cfg.reward == "pointwise":
+            z, z_next = batch.encode_pair(self.encoder)
+            return self._reward_of(z, batch.actions, z_next)
+        return self._reward_of(torch.empty(0), batch.actions, self.encoder(batch.next_obs))
 
     def extra_state(self) -> dict[str, Any]:
         return {"eval_eps": self.eval_eps}
@@ -222,10 +261,10 @@ class Empowerment(IntrinsicReward):
         return self._learn(z, z_next, batch.actions)
 
     def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
-        # One encoder pass serves both: the reward reads phi(s') before the step.
+        # One encoder pass serves both: the reward reads phi(s) and phi(s') before the step.
         z, z_next = batch.encode_pair(self.encoder)
         with torch.no_grad():
-            r = self.cfg.weight * self._model_bound(z_next)
+            r = self._reward_of(z, batch.actions, z_next)
         return r, self._learn(z, z_next, batch.actions)
 
     def _learn(
