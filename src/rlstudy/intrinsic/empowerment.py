@@ -33,8 +33,14 @@ The networks, each trained (one Adam over all of them):
                    g(s, a, s') - log mean_a' exp g(s, a', s')
                with g the critic's log ratio and a' every action (Box: K fixed points spread over
                the action box), the log ratio of p(s' | s, a) to p(s' | s) under a uniform choice of
-               action; its mean over uniformly drawn actions is the DV bound for that source. It
-               pays for steps whose outcome the action taken tells apart from the other actions'.
+               action; its mean over uniformly drawn actions is a lower bound on I(A; S' | s) for
+               that source whatever the critic (Barber and Agakov's, with q(a | s, s') proportional
+               to exp g). It pays for steps whose outcome the action taken tells apart from the
+               other actions'. A caveat: the critic learns from the batch's actions shuffled across
+               states, so where the behaviour's action depends on the state, g also carries that
+               dependence (I(A; S, S'), not only I(A; S' | S)), and so does this reward: it then
+               pays for acting predictably too. The state estimate is a DV bound on the model's
+               channel for any critic and has no such term.
 
 No target networks (the thesis code declared two and never used them).
 """
