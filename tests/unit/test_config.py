@@ -170,3 +170,13 @@ def test_every_builtin_default_passes_the_strict_schema_and_takes_effect() -> No
             if (algo, env) in ENV_DEFAULTS and layer is not ENV_DEFAULTS[(algo, env)]:
                 continue  # a family value the env's own entry overrides
             assert node == value, f"{algo}/{env}: {key} resolved to {node!r}, the default says {value!r}"
+
+
+def test_montezuma_extrinsic_gamma_for_the_actor_critics() -> None:
+    """PPO and A2C on Montezuma's Revenge discount extrinsic rewards by 0.999 (the RND paper's) on
+    both ids; elsewhere on Atari, and for DQN there, their family's 0.99 stays."""
+    for algo in ("ppo", "a2c"):
+        for game in ("ALE/MontezumaRevenge-v5", "MontezumaRevengeNoFrameskip-v4"):
+            assert build_config(algo, game).algo.gamma == 0.999
+        assert build_config(algo, "ALE/SpaceInvaders-v5").algo.gamma == 0.99
+    assert build_config("dqn", "ALE/MontezumaRevenge-v5").algo.gamma == 0.99

@@ -261,7 +261,7 @@ PENDULUM_TD3: dict[str, Any] = {
     "train": PENDULUM_SMALL["train"],
 }
 
-MONTEZUMA_PPO: dict[str, Any] = {"algo": {"gamma": 0.999}}
+MONTEZUMA_GAMMA: dict[str, Any] = {"algo": {"gamma": 0.999}}
 
 ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # zoo ppo.yml Pendulum-v1, as it is: gSDE resampled every 4 steps, no normalisation, 4 envs,
@@ -344,10 +344,13 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     # noise std 0.1 torque = 0.05 of the half-range 2 (as the zoo)
     ("td3", "Pendulum-v1"): PENDULUM_TD3,
     ("ddpg", "Pendulum-v1"): PENDULUM_TD3,
-    # Montezuma's Revenge: extrinsic gamma 0.999, the RND paper's (Burda et al. 2018, table 5) and
-    # CleanRL's ppo_rnd_envpool.py; rewards there are hundreds of steps apart.
-    ("ppo", "ALE/MontezumaRevenge-v5"): MONTEZUMA_PPO,
-    ("ppo", "MontezumaRevengeNoFrameskip-v4"): MONTEZUMA_PPO,
+    # Montezuma's Revenge, the actor-critics: extrinsic gamma 0.999, the RND paper's (Burda et al.
+    # 2018, table 5) and CleanRL's ppo_rnd_envpool.py; rewards there are hundreds of steps apart.
+    **{
+        (algo, game): MONTEZUMA_GAMMA
+        for algo in ("ppo", "a2c")
+        for game in ("ALE/MontezumaRevenge-v5", "MontezumaRevengeNoFrameskip-v4")
+    },
 }
 
 
