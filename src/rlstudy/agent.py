@@ -24,7 +24,6 @@ from rlstudy.data.normalize import ObsNormalizer, RewardScaler
 from rlstudy.envs.factory import make_vec_env
 from rlstudy.errors import RLStudyError
 from rlstudy.intrinsic import IntrinsicReturnNormalizer, IntrinsicReward, make_intrinsic
-from rlstudy.intrinsic.rnd import RNDConfig
 from rlstudy.io.checkpoint import load_arrays, load_checkpoint, load_newest, prune, save_checkpoint
 from rlstudy.io.run_dir import default_run_dir, prepare_run_dir
 from rlstudy.nets.heads import is_image_space
@@ -89,8 +88,8 @@ class Agent:
             if self.intrinsic is not None and im.normalize
             else None
         )
-        if fresh and self.intrinsic is not None and isinstance(im, RNDConfig) and im.init_steps > 0:
-            self._init_intrinsic_stats(im.init_steps)
+        if fresh and self.intrinsic is not None and self.intrinsic.warmup_steps() > 0:
+            self._init_intrinsic_stats(self.intrinsic.warmup_steps())
         self.progress = Progress()
         """The run's counters (steps, episodes, updates, evaluations, checkpoints, training time): held
         and checkpointed here, advanced by the trainer alone."""

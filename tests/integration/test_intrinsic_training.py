@@ -656,3 +656,27 @@ def test_off_policy_run_stopped_between_flushes_writes_each_episode_once(tmp_pat
     ]
     for ra, rb in zip(rows_a, rows_b, strict=True):  # early rows read a smaller block: last bits only
         assert float(ra["intrinsic_return"]) == pytest.approx(float(rb["intrinsic_return"]), rel=1e-5)
+
+
+def test_rnd_warm_up_runs_init_steps_random_steps_before_training(tmp_path: Path) -> None:
+    """A fresh agent with RND runs ``init_steps`` vector steps of random actions (plus the reset's
+    observation) through its observation statistics before any training; with 0, none; other
+    methods ask for no warm-up."""
+    counts = {}
+    for steps in (0, 40):
+        agent = rlstudy.create(
+            "ppo",
+            "CartPole-v1",
+            run_dir=tmp_path / f"rnd{steps}",
+            quiet=True,
+            intrinsic="rnd",
+            overrides=[*QUIET, "env.num_envs=2", f"intrinsic.init_steps={steps}"],
+        )
+        assert agent.intrinsic is not None and agent.intrinsic.warmup_steps() == steps
+        counts[steps] = agent.intrinsic.rms.count  # type: ignore[attr-defined]
+        agent.close()
+    assert counts[0] == pytest.approx(1e-4)  # RunningMeanStd's prior count alone
+    assert counts[40] == pytest.approx(1e-4 + 2 * 41)  # 2 envs x (reset + 40 steps)
+    cur = rlstudy.create("ppo", "CartPole-v1", run_dir=tmp_path / "cur", quiet=True, intrinsic="curiosity")
+    assert cur.intrinsic is not None and cur.intrinsic.warmup_steps() == 0
+    cur.close()

@@ -284,6 +284,11 @@ class IntrinsicReward(ABC):
             r[flat.valid] = r_valid.detach().float()
         return r.reshape(lead), {k: float(v) for k, v in terms.items()}
 
+    def warmup_steps(self) -> int:
+        """Random-agent steps whose raw observations ``init_stats`` should see before training (0:
+        none; RND's ``init_steps``)."""
+        return 0
+
     def init_stats(self, raw_obs: torch.Tensor) -> None:
         """Initialise running observation statistics from observations (*L, *obs) of a random agent,
         before training (RND's warm-up). Methods without such statistics ignore it."""

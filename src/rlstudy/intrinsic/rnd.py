@@ -119,6 +119,9 @@ class RND(IntrinsicReward):
         z = (x.double() - self.rms.mean) / torch.sqrt(self.rms.var + 1e-8)
         return z.clamp(-self.cfg.obs_clip, self.cfg.obs_clip).float()
 
+    def warmup_steps(self) -> int:
+        return self.cfg.init_steps
+
     def init_stats(self, raw_obs: torch.Tensor) -> None:
         """Running statistics from a random agent's raw observations (*L, *obs)."""
         flat = raw_obs.reshape(-1, *raw_obs.shape[raw_obs.dim() - self.obs_rank :])
