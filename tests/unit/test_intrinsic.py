@@ -244,7 +244,13 @@ def test_empowerment_of_the_grid_centre_exceeds_a_corner(bound: str) -> None:
     assert torch.allclose(r, m.cfg.weight * m.empowerment(batch.next_obs))  # type: ignore[attr-defined]
 
 
-def test_empowerment_separates_control_from_noise() -> None:
+CONTROL_PARTS = {"control": slice(0, 4), "noise": slice(4, 8)}
+"""The controllability toy's observation columns: the last action (one-hot) and the noise (one-hot)."""
+
+
+def controllability_batches() -> tuple[dict[str, IMBatch], gym.Space]:
+    """512 steps of uniformly random actions on the controllability toy (4 actions, 4 noise values),
+    split into one batch per part of the observation, and the space of one part."""
     env = ControllabilityEnv(n_actions=4, n_noise=4)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(1)  # not 0: the env draws its noise from a PCG64 seeded 0 too
@@ -257,15 +263,19 @@ def test_empowerment_separates_control_from_noise() -> None:
         n.append(nxt)
         obs = nxt
     o_t, a_t, n_t = torch.as_tensor(np.array(o)), torch.as_tensor(a), torch.as_tensor(np.array(n))
-    part = gym.spaces.Box(0.0, 1.0, shape=(4,), dtype=np.float32)
+    batches = {label: IMBatch(o_t[:, cols], a_t, n_t[:, cols]) for label, cols in CONTROL_PARTS.items()}
+    return batches, gym.spaces.Box(0.0, 1.0, shape=(4,), dtype=np.float32)
+
+
+def test_empowerment_separates_control_from_noise() -> None:
+    batches, part = controllability_batches()
     estimates = {}
-    for label, cols in {"control": slice(0, 4), "noise": slice(4, 8)}.items():
-        m = module("empowerment", part, env.action_space)
+    for label, batch in batches.items():
+        m = module("empowerment", part, gym.spaces.Discrete(4))
         assert isinstance(m, Empowerment)
-        batch = IMBatch(o_t[:, cols], a_t, n_t[:, cols])
         for _ in range(300):
             m.update(batch)
-        estimates[label] = float(m.empowerment(o_t[:, cols]).mean())
+        estimates[label] = float(m.empowerment(batch.obs).mean())
     assert estimates["control"] > 1.0, estimates  # true value log 4 = 1.39
     assert estimates["noise"] < 0.2, estimates  # true value 0
     assert estimates["control"] > estimates["noise"] + 0.8, estimates
@@ -301,26 +311,13 @@ def test_empowerment_pointwise_reward_pays_for_control() -> None:
     """On the controllability toy's controllable part, the pointwise reward of the steps taken is
     about log 4 (times the weight) and well above that of the same steps with their actions swapped
     for others; on the noise part it is about 0 either way."""
-    env = ControllabilityEnv(n_actions=4, n_noise=4)
-    obs, _ = env.reset(seed=0)
-    rng = np.random.default_rng(1)  # not 0: the env draws its noise from a PCG64 seeded 0 too
-    o, a, n = [], [], []
-    for _ in range(512):
-        action = int(rng.integers(0, 4))
-        nxt, *_ = env.step(action)
-        o.append(obs)
-        a.append(action)
-        n.append(nxt)
-        obs = nxt
-    o_t, a_t, n_t = torch.as_tensor(np.array(o)), torch.as_tensor(a), torch.as_tensor(np.array(n))
-    part = gym.spaces.Box(0.0, 1.0, shape=(4,), dtype=np.float32)
+    batches, part = controllability_batches()
     paid = {}
-    for label, cols in {"control": slice(0, 4), "noise": slice(4, 8)}.items():
-        m = module("empowerment", part, env.action_space, reward="pointwise", weight=1.0)
-        batch = IMBatch(o_t[:, cols], a_t, n_t[:, cols])
+    for label, batch in batches.items():
+        m = module("empowerment", part, gym.spaces.Discrete(4), reward="pointwise", weight=1.0)
         for _ in range(300):
             m.update(batch)
-        wrong = IMBatch(o_t[:, cols], (a_t + 1) % 4, n_t[:, cols])
+        wrong = IMBatch(batch.obs, (batch.actions + 1) % 4, batch.next_obs)
         paid[label] = (float(m.reward(batch).mean()), float(m.reward(wrong).mean()))
     assert paid["control"][0] > 1.0, paid  # log 4 = 1.39
     assert paid["control"][0] > paid["control"][1] + 2.0, paid
