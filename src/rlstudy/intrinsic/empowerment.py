@@ -251,10 +251,10 @@ class Empowerment(IntrinsicReward):
         return self.cfg.weight * self._model_bound(z_next)
 
     def _reward(self, batch: IMBatch) -> torch.Tensor:
-        if self.cfg.reward == "pointwise":
-            z, z_next = batch.encode_pair(self.encoder)
-            return self._reward_of(z, batch.actions, z_next)
-        return self._reward_of(torch.empty(0), batch.actions, self.encoder(batch.next_obs))
+        if self.cfg.reward == "state":  # phi(s) is not needed
+            return self.cfg.weight * self._model_bound(self.encoder(batch.next_obs))
+        z, z_next = batch.encode_pair(self.encoder)
+        return self._reward_of(z, batch.actions, z_next)
 
     def extra_state(self) -> dict[str, Any]:
         return {"eval_eps": self.eval_eps}

@@ -82,10 +82,9 @@ def make_replay(
     act_dtype = torch.long if isinstance(act_space, gym.spaces.Discrete) else torch.float32
     n, gamma = algo.n_step, algo.gamma
     if algo.replay == "frames" or (algo.replay == "auto" and is_image_space(obs_space)):
-        discrete = isinstance(act_space, gym.spaces.Discrete)
         n_actions = int(act_space.n) if isinstance(act_space, gym.spaces.Discrete) else 1
         frame_args = (algo.buffer_size, obs_shape, num_envs, device, n_actions, n, gamma, windows)
-        box = None if discrete else act_shape
+        box = None if isinstance(act_space, gym.spaces.Discrete) else act_shape  # Box actions: float32
         if per is None:
             return FrameReplay(*frame_args, action_shape=box)
         return PrioritizedFrameReplay(
