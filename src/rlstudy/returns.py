@@ -120,13 +120,21 @@ def gae_continuing(
     per env along time: RND's non-episodic intrinsic return (Burda et al. 2018,
     https://arxiv.org/abs/1810.12894, section 2.3).
 
-    With every step valid this is ``gae`` with ``terminated`` and ``truncated`` all False. Steps with
+    With every step valid this is ``gae`` with ``terminated`` and ``truncated`` all False. A step with
     ``valid`` False (the step a vector env spends resetting after an episode ended: obs[t] is the
-    final observation, obs[t + 1] the reset one) are skipped, not bridged: the episode's last step
-    bootstraps from V(first observation of the next episode) and its advantage continues into that
-    step's, as if the env reset within the step (so V of a final observation, which no loss trains,
-    never enters). Skipped steps get advantage 0 and value target V(s_t).
-    Returns (advantages, value targets = advantages + values), each (T, N).
+    final observation, obs[t + 1] the reset one; or a FIRE pressed after a lost life) is a link of
+    the stream's path with no reward and no discount, passed through whole (lambda 1):
+
+        A_t = V(s_{t+1}) - V(s_t) + A_{t+1}                                     (valid_t False)
+        A_t = r_t + gamma V(s_{t+1}) - V(s_t) + gamma lam A_{t+1}              (valid_t True)
+
+    so an episode's last step bootstraps from V(final observation), whose value target is the return
+    of the next episode's first observation: the same rule inside a rollout and at its end (where the
+    reset observation comes only with the next rollout), with V of the final observation trained (the
+    learners fit the second head on every step, valid or not; no policy loss uses an invalid step).
+    When V(final) equals V(reset) this is the reset-within-the-step return of the references (OpenAI's
+    RND code, CleanRL's ``ppo_rnd_envpool.py``). Returns (advantages, value targets = advantages +
+    values), each (T, N).
     """
     for name, x in (("rewards", rewards), ("values", values), ("next_values", next_values)):
         _check(name, x)
@@ -134,14 +142,11 @@ def gae_continuing(
     ok = valid.bool()
     adv = torch.zeros_like(rewards)
     running = torch.zeros_like(rewards[0])
-    T = rewards.shape[0]
-    boot = next_values[-1]
-    for t in range(T - 1, -1, -1):
-        # V of the state step t leads to, past any autoreset steps that follow it
-        boot = next_values[t] if t == T - 1 else torch.where(ok[t + 1], next_values[t], boot)
-        a = rewards[t] + gamma * boot - values[t] + gamma * lam * running
-        adv[t] = torch.where(ok[t], a, 0.0)
-        running = torch.where(ok[t], a, running)
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        link = next_values[t] - values[t] + running
+        step = rewards[t] + gamma * next_values[t] - values[t] + gamma * lam * running
+        running = torch.where(ok[t], step, link)
+        adv[t] = running
     return adv, adv + values
 
 

@@ -273,7 +273,8 @@ def test_smoke_runs(kind: str, env_id: str, tmp_path: Path, quiet_overrides: lis
 
 def two_stream_rollout() -> Rollout:
     """The 3-step rollout of ``test_returns.test_two_stream_advantage_by_hand_on_a_3_step_rollout``:
-    A = 2 * A1 + A2 = (7.125, -, 6.5) at the valid steps 0 and 2; G1 = (3.7, -, 3.8), G2 = (0.925, -, 1.3)."""
+    A = 2 * A1 + A2 = (8.025, -, 6.5) at the valid steps 0 and 2; G1 = (3.7, -, 3.8), G2 = (1.825, 1.3,
+    1.3) (step 1, the autoreset step, carries V2 of the final observation to the reset one's return)."""
     r = Rollout.allocate(
         3, 1, (3,), torch.float32, (), torch.long, torch.device("cpu"), streams=2, gamma2=0.5
     )
@@ -295,12 +296,75 @@ def test_a2c_two_value_heads_hand_computed() -> None:
     logp, ent = col(-0.1, -0.2, -0.3), col(0.5, 0.6, 0.7)
     value = torch.tensor([[3.5, 1.0], [0.0, 0.0], [3.0, 1.5]]).unsqueeze(1)  # (T, N, 2)
     t = a2c_loss(two_stream_rollout(), logp, ent, value, cfg)
-    assert t["loss_policy"].item() == pytest.approx(-(7.125 * -0.1 + 6.5 * -0.3) / 2)
+    # A2C follows A1 + (adv_coef2 / adv_coef) * A2 = (2 * A1 + A2) / 2: (4.0125, -, 3.25)
+    assert t["loss_policy"].item() == pytest.approx(-(4.0125 * -0.1 + 3.25 * -0.3) / 2)
     assert t["loss_value1"].item() == pytest.approx(((3.7 - 3.5) ** 2 + (3.8 - 3.0) ** 2) / 2)
-    assert t["loss_value2"].item() == pytest.approx(((0.925 - 1.0) ** 2 + (1.3 - 1.5) ** 2) / 2)
+    # the second head learns on every step, the autoreset step's V2(final) towards 1.3 included
+    assert t["loss_value2"].item() == pytest.approx(
+        ((1.825 - 1.0) ** 2 + (1.3 - 0.0) ** 2 + (1.3 - 1.5) ** 2) / 3
+    )
     assert t["loss_value"].item() == pytest.approx(t["loss_value1"].item() + t["loss_value2"].item())
     with pytest.raises(ValueError, match="reward stream"):
         a2c_loss(tiny_rollout(), LOGP, ENT, VALUE, cfg)  # one stream, two heads
+
+
+def zero_second_stream(r: Rollout) -> Rollout:
+    """``r`` (one stream) with a second stream whose rewards and stored values are all 0, so A_int = 0."""
+    shapes = (r.obs.shape[2:], r.obs.dtype, r.actions.shape[2:], r.actions.dtype, r.obs.device)
+    two = Rollout.allocate(r.T, r.N, *shapes, streams=2, gamma2=0.99)
+    for name in ("obs", "actions", "rewards", "values", "terminated", "truncated", "valid"):
+        getattr(two, name).copy_(getattr(r, name))
+    assert two.rewards2 is not None and two.values2 is not None
+    two.rewards2.zero_()
+    two.values2.zero_()
+    two.finish(r.next_values[-1], torch.zeros(r.N))
+    return two
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"ent_coef": 0.01}, {"normalize_advantage": True}, {"adv_coef": 3.0, "adv_coef2": 0.7}],
+    ids=["defaults", "entropy", "normalised", "weights"],
+)
+def test_a2c_two_heads_with_a_zero_second_stream_step_as_the_one_head_twin(kw: dict) -> None:
+    """Issue 23 (6): the IM-vs-none comparison is fair only if the second stream changes nothing when
+    it is 0: same policy loss and entropy term, the same gradient on the actor, and (elementwise
+    RMSprop, no clipping) the same actor after the step. With A = adv_coef * A_ext + ... the two-head
+    run took twice the extrinsic policy gradient."""
+    one_rollout = tiny_rollout()
+    two_rollout = zero_second_stream(one_rollout)
+    one = make("a2c", DISCRETE, max_grad_norm=None, **kw)
+    two = make("a2c", DISCRETE, max_grad_norm=None, value_heads=2, **kw)
+    for a, b in zip(one.policy.actor.parameters(), two.policy.actor.parameters(), strict=True):
+        assert torch.equal(a, b)  # the actor is built first: the same initial weights
+
+    def actor_grads(algo, rollout: Rollout) -> tuple[dict[str, torch.Tensor], list[torch.Tensor]]:
+        pi, value = algo.policy(rollout.obs.reshape(rollout.T * rollout.N, 3))
+        logp, entropy = algo.policy.logp_entropy(pi, rollout.actions.reshape(-1))
+        shape = (rollout.T, rollout.N)
+        value = value.view(*shape, -1).squeeze(-1)
+        terms = algo.loss_terms(rollout, logp.view(shape), entropy.view(shape), value)
+        algo.optimizer.zero_grad(set_to_none=True)
+        algo.total_loss(terms).backward()
+        return terms, [p.grad.clone() for p in algo.policy.actor.parameters()]
+
+    t1, g1 = actor_grads(one, one_rollout)
+    t2, g2 = actor_grads(two, two_rollout)
+    assert torch.equal(t1["loss_policy"], t2["loss_policy"])
+    assert torch.equal(t1["loss_entropy"], t2["loss_entropy"])
+    assert all(torch.equal(a, b) for a, b in zip(g1, g2, strict=True))
+    one.update(one_rollout)
+    two.update(two_rollout)
+    for a, b in zip(one.policy.actor.parameters(), two.policy.actor.parameters(), strict=True):
+        assert torch.equal(a, b)
+
+
+def test_a2c_policy_weights_keep_the_env_stream_at_one() -> None:
+    from rlstudy.algos.a2c import policy_weights
+
+    assert policy_weights(A2CConfig(value_heads=2)) == (1.0, 0.5)
+    assert policy_weights(A2CConfig(value_heads=2, adv_coef=4.0, adv_coef2=1.0)) == (1.0, 0.25)
+    assert policy_weights(A2CConfig(value_heads=2, adv_coef=0.0, adv_coef2=1.0)) == (0.0, 1.0)
 
 
 @pytest.mark.parametrize("kind", ["ppo", "a2c"])
@@ -321,6 +385,26 @@ def test_two_value_heads_learn_both_streams(kind: str) -> None:
         cfg_cls(gamma=G, net=NetConfig(hidden=[8])), OBS, DISCRETE, torch.device("cpu"), total_steps=100
     )
     assert "value2" not in one.act(obs)[1] and one.value(obs).shape == (4,)
+
+
+def test_ppo_second_head_learns_on_the_autoreset_step_the_policy_skips() -> None:
+    """With two heads PPO's minibatches hold every step: the policy, the entropy and the first head
+    average over the valid ones, the second head over all (its V2 of the final observation learns
+    the reset observation's return, ``returns.gae_continuing``)."""
+    from rlstudy.algos.ppo import ppo_loss
+
+    learn = torch.tensor([True, False, True])
+    logp = torch.tensor([-0.1, -0.2, -0.3])
+    adv = torch.tensor([4.0, 100.0, 2.0])
+    value = torch.tensor([[3.5, 1.0], [9.0, 0.0], [3.0, 1.5]])
+    ret = torch.tensor([[3.7, 1.825], [0.0, 1.3], [3.8, 1.3]])
+    ent = torch.tensor([0.5, 50.0, 0.7])
+    t = ppo_loss(logp, logp, adv, value, value, ret, ent, 0.2, None, True, learn)
+    assert t["loss_policy"].item() == pytest.approx(-(4.0 + 2.0) / 2)  # ratio 1: -mean A over valid rows
+    assert t["loss_entropy"].item() == pytest.approx(-(0.5 + 0.7) / 2)
+    assert t["loss_value1"].item() == pytest.approx(((3.7 - 3.5) ** 2 + (3.8 - 3.0) ** 2) / 2)
+    want2 = ((1.825 - 1.0) ** 2 + (1.3 - 0.0) ** 2 + (1.3 - 1.5) ** 2) / 3
+    assert t["loss_value2"].item() == pytest.approx(want2)
 
 
 def test_reinforce_adds_the_second_streams_return_without_episode_cuts() -> None:

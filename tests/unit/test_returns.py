@@ -138,15 +138,39 @@ def test_gae_continuing_equals_gae_without_episode_ends() -> None:
     torch.testing.assert_close(ret, ret_ref)
 
 
-def test_gae_continuing_runs_through_episode_ends_and_skips_autoreset_steps() -> None:
+def test_gae_continuing_runs_through_episode_ends_and_the_final_observation() -> None:
     # step 0 ends an episode (terminated or not: the stream ignores it), step 1 is the autoreset
     # step (valid False; its obs is the final observation, V 4.0), step 2 starts the next episode
+    # (V(reset obs) 0.4): step 0 bootstraps V(final) as a rollout's last step would, and the autoreset
+    # step is a link with no reward or discount whose target is the reset observation's return
     r, v, nv = col(0.5, 0.0, 1.0), col(0.2, 4.0, 0.4), col(4.0, 0.4, 0.6)
     a, ret = gae_continuing(r, v, nv, flags(1, 0, 1), 0.5, 0.5)
     a2 = 1.0 + 0.5 * 0.6 - 0.4  # 0.9
-    a0 = 0.5 + 0.5 * 0.4 - 0.2 + 0.25 * a2  # bootstraps V(reset obs) = 0.4, carries A_2: 0.725
-    torch.testing.assert_close(a, col(a0, 0.0, a2))
-    torch.testing.assert_close(ret, col(a0 + 0.2, 4.0, a2 + 0.4))
+    a1 = 0.4 - 4.0 + a2  # the link: -2.7
+    a0 = 0.5 + 0.5 * 4.0 - 0.2 + 0.25 * a1  # 1.625 = 0.5 + 0.25 * 4.0 + 0.25 * (0.4 + 0.9) - 0.2
+    torch.testing.assert_close(a, col(a0, a1, a2))
+    torch.testing.assert_close(a, col(1.625, -2.7, 0.9))
+    torch.testing.assert_close(ret, col(a0 + 0.2, 0.4 + a2, a2 + 0.4))  # V(final)'s target: 1.3
+    # with V(final) = V(reset) it is the references' reset-within-the-step return: 0.5 + 0.5 * 0.4 - 0.2
+    # + 0.25 * 0.9
+    same, _ = gae_continuing(r, col(0.2, 0.4, 0.4), col(0.4, 0.4, 0.6), flags(1, 0, 1), 0.5, 0.5)
+    torch.testing.assert_close(same[0], torch.tensor([0.725]))
+
+
+def test_gae_continuing_bootstraps_a_rollout_end_as_inside_one() -> None:
+    """An episode that ends on a rollout's last step bootstraps V(final), as one that ends inside a
+    rollout does; the next rollout's first step (the autoreset link) trains V(final) towards the
+    reset observation's return. Split at the episode end, the two rollouts give what the one does
+    with lambda 1 (GAE(1): the return does not depend on where a rollout is cut)."""
+    r, v, nv = col(0.5, 0.0, 1.0), col(0.2, 4.0, 0.4), col(4.0, 0.4, 0.6)
+    whole, ret = gae_continuing(r, v, nv, flags(1, 0, 1), 0.5, 1.0)
+    first, ret_first = gae_continuing(r[:1], v[:1], nv[:1], flags(1), 0.5, 1.0)
+    rest, ret_rest = gae_continuing(r[1:], v[1:], nv[1:], flags(0, 1), 0.5, 1.0)
+    torch.testing.assert_close(first, col(0.5 + 0.5 * 4.0 - 0.2))  # V(final), as inside
+    torch.testing.assert_close(ret_rest, ret[1:])  # V(final) learns the reset observation's return
+    torch.testing.assert_close(ret_rest[0], torch.tensor([0.4 + (1.0 + 0.5 * 0.6 - 0.4)]))
+    # with lambda 1, the whole rollout's step 0 target is r + gamma * (target of V(final))
+    torch.testing.assert_close(ret[0], 0.5 + 0.5 * ret_rest[0])
 
 
 def test_two_stream_advantage_by_hand_on_a_3_step_rollout() -> None:
@@ -160,9 +184,9 @@ def test_two_stream_advantage_by_hand_on_a_3_step_rollout() -> None:
     )
     # stream 1 (gae, gamma 0.9, lambda 0.5): deltas 3.2, -2.1, 2.8; the truncation stops the carry
     a1 = [3.2, -2.1 + 0.45 * 2.8, 2.8]  # [3.2, -0.84, 2.8]
-    # stream 2 (continuing): 0.725, 0 (skipped), 0.9 (above)
-    a2 = [0.725, 0.0, 0.9]
+    # stream 2 (continuing): 1.625, -2.7 (the autoreset link), 0.9 (above)
+    a2 = [1.625, -2.7, 0.9]
     torch.testing.assert_close(adv, col(*[2 * x + y for x, y in zip(a1, a2, strict=True)]))
-    torch.testing.assert_close(adv, col(7.125, -1.68, 6.5))
+    torch.testing.assert_close(adv, col(8.025, -4.38, 6.5))
     torch.testing.assert_close(ret1, col(3.7, 2.16, 3.8))
-    torch.testing.assert_close(ret2, col(0.925, 4.0, 1.3))
+    torch.testing.assert_close(ret2, col(1.825, 1.3, 1.3))

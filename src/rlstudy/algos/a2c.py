@@ -14,8 +14,10 @@ clipping; the learning rate may follow a schedule (``lin_X``). The update is REI
 (``algos/reinforce.py``, ``RolloutGradient``) with these loss terms.
 Discrete actions: categorical policy. Box actions: diagonal Gaussian with a state-independent log-std,
 or gSDE (``sde``, ``nets/actor_critic.py``).
-Two reward streams (``value_heads`` 2): as PPO's (``algos/ppo.py``), A = adv_coef * A1 + adv_coef2 * A2
-and loss_value = loss_value1 + loss_value2.
+Two reward streams (``value_heads`` 2): two value heads as PPO's (``algos/ppo.py``), loss_value =
+loss_value1 + loss_value2, and the policy follows A = A1 + (adv_coef2 / adv_coef) * A2: the env's
+stream keeps weight 1, as in the one-head twin: A2C does not standardise its advantages by default,
+so their scale is the size of the policy's step (``A2CConfig.adv_coef``).
 """
 
 from __future__ import annotations
@@ -51,6 +53,27 @@ class A2CConfig(TwoStreamConfig):
     """Value loss weight."""
     normalize_advantage: bool = False
     """Standardise the advantages over the valid steps of each rollout."""
+    adv_coef: float = Field(2.0, ge=0.0)
+    """With two value heads: the first stream's share of the policy's advantage, relative to
+    ``adv_coef2`` (Burda et al.: 2 to 1). A2C follows A = A1 + (adv_coef2 / adv_coef) * A2: the first
+    stream's advantage keeps weight 1, so a run with a second stream takes the same first-stream
+    policy gradient as its one-head twin, in the same balance with the entropy bonus and the value
+    loss, where adv_coef * A1 would double it against them and against the gradient-norm clip (the
+    second head's value loss still adds to the clipped norm). PPO standardises its advantages, which
+    leaves only the ratio in effect; A2C does not by default, so it is the ratio here as well (and
+    with ``normalize_advantage`` the two forms are the same). 0: the policy follows adv_coef2 * A2
+    alone."""
+    adv_coef2: float = Field(1.0, ge=0.0)
+    """With two value heads: the second stream's share, relative to ``adv_coef``; its advantage
+    enters A2C's with weight adv_coef2 / adv_coef (0.5 by default)."""
+
+
+def policy_weights(cfg: A2CConfig) -> tuple[float, float]:
+    """The weights (w1, w2) of A = w1 * A1 + w2 * A2 with two value heads: (1, adv_coef2 / adv_coef),
+    or (0, adv_coef2) when adv_coef is 0 (``A2CConfig.adv_coef``)."""
+    if cfg.adv_coef == 0.0:
+        return 0.0, cfg.adv_coef2
+    return 1.0, cfg.adv_coef2 / cfg.adv_coef
 
 
 def a2c_loss(
@@ -65,7 +88,11 @@ def a2c_loss(
     steps with ``rollout.valid`` False count nowhere.
     The total is loss_policy + vf_coef * loss_value + ent_coef * loss_entropy."""
     valid = rollout.valid
-    adv, ret, old_values = stream_advantages(rollout, cfg, cfg.gae_lambda)
+    streams = cfg
+    if cfg.value_heads == 2:  # A = A1 + (adv_coef2 / adv_coef) * A2 (policy_weights)
+        w1, w2 = policy_weights(cfg)
+        streams = cfg.model_copy(update={"adv_coef": w1, "adv_coef2": w2})
+    adv, ret, old_values = stream_advantages(rollout, streams, cfg.gae_lambda)
     if cfg.normalize_advantage:
         adv = masked_standardize(adv, valid)
     loss_policy = -masked_mean(adv.detach() * logp, valid)
@@ -78,7 +105,9 @@ def a2c_loss(
             "explained_variance": explained_variance(rollout.values, ret, valid),
         }
     sq = (ret.detach() - value).pow(2)
-    value1, value2 = masked_mean(sq[..., 0], valid), masked_mean(sq[..., 1], valid)
+    # the second head learns on every step, the autoreset one included (V2 of an episode's final
+    # observation, which its last step bootstraps from: returns.gae_continuing)
+    value1, value2 = masked_mean(sq[..., 0], valid), sq[..., 1].mean()
     return {
         "loss_policy": loss_policy,
         "loss_value": value1 + value2,
@@ -86,7 +115,7 @@ def a2c_loss(
         "explained_variance": explained_variance(old_values[..., 0], ret[..., 0], valid),
         "loss_value1": value1,
         "loss_value2": value2,
-        "explained_variance2": explained_variance(old_values[..., 1], ret[..., 1], valid),
+        "explained_variance2": explained_variance(old_values[..., 1], ret[..., 1], torch.ones_like(valid)),
     }
 
 

@@ -8,7 +8,9 @@ or gSDE (``sde``, ``nets/actor_critic.py``).
 Two reward streams (``value_heads`` 2, Burda et al. 2018, https://arxiv.org/abs/1810.12894): the
 rollout's ``rewards2`` gets its own value head and its own discount (``rollout.gamma2``) and its
 returns run on across episode ends; the policy follows A = adv_coef * A1 + adv_coef2 * A2
-(``returns.two_stream_gae``) and both heads learn, loss_value = loss_value1 + loss_value2.
+(``returns.two_stream_gae``) and both heads learn, loss_value = loss_value1 + loss_value2; the second
+head also on the steps no policy loss uses (the autoreset step: V2 of an episode's final observation,
+which the episode's last step bootstraps from, ``returns.gae_continuing``).
 """
 
 from __future__ import annotations
@@ -120,27 +122,36 @@ def ppo_loss(
     clip: float,
     clip_value: float | None,
     diagnostics: bool = True,
+    learn: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """The loss terms on a minibatch, all (B,) inputs (``value``, ``old_value``, ``ret``: (B, 2) with
     two value heads, whose losses add up). The total is policy + vf_coef*value + ent_coef*entropy.
-    ``diagnostics`` adds approx_kl (the k3 estimator, http://joschu.net/blog/kl-approx.html) and clip_fraction."""
+    ``diagnostics`` adds approx_kl (the k3 estimator, http://joschu.net/blog/kl-approx.html) and clip_fraction.
+    ``learn`` (B,) bool, with two heads: the rows the policy, the entropy and the first head learn
+    from (the valid steps); the second head learns from every row (``returns.gae_continuing``)."""
+
+    def mean(x: torch.Tensor) -> torch.Tensor:
+        return x.mean() if learn is None else torch.where(learn, x, 0.0).sum() / learn.sum().clamp(min=1)
+
     log_ratio = new_logp - old_logp
     ratio = log_ratio.exp()
-    policy = -torch.min(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv).mean()
+    policy = -mean(torch.min(ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv))
     if clip_value is None:
         sq = (ret - value).pow(2)
     else:
         clipped = old_value + (value - old_value).clamp(-clip_value, clip_value)
         sq = torch.max((ret - value).pow(2), (ret - clipped).pow(2))
-    per_head = sq.mean(0) if sq.dim() > 1 else None
+    per_head = None
+    if sq.dim() > 1:
+        per_head = sq.mean(0) if learn is None else torch.stack([mean(sq[:, 0]), sq[:, 1].mean()])
     value_loss = sq.mean() if per_head is None else per_head.sum()
-    terms = {"loss_policy": policy, "loss_value": value_loss, "loss_entropy": -entropy.mean()}
+    terms = {"loss_policy": policy, "loss_value": value_loss, "loss_entropy": -mean(entropy)}
     if per_head is not None:
         terms["loss_value1"], terms["loss_value2"] = per_head[0], per_head[1]
     if diagnostics:
         with torch.no_grad():
-            terms["approx_kl"] = ((ratio - 1.0) - log_ratio).mean()
-            terms["clip_fraction"] = ((ratio - 1.0).abs() > clip).float().mean()
+            terms["approx_kl"] = mean((ratio - 1.0) - log_ratio)
+            terms["clip_fraction"] = mean(((ratio - 1.0).abs() > clip).float())
     return terms
 
 
@@ -175,12 +186,14 @@ class PPO(OnPolicyAlgorithm):
         self.set_lr(self.optimizer, lr)
         adv, ret, old_values2 = stream_advantages(rollout, cfg, cfg.gae_lambda)
         valid = rollout.valid.reshape(-1)
-        flat = lambda x: x.reshape(-1, *x.shape[2:])[valid]  # noqa: E731
+        two = old_values2 is not None  # the second head learns on every step, the rest on valid ones
+        rows = torch.ones_like(valid) if two else valid
+        flat = lambda x: x.reshape(-1, *x.shape[2:])[rows]  # noqa: E731
         obs, actions, old_logp = flat(rollout.obs), flat(rollout.actions), flat(rollout.logp)
         old_values = flat(rollout.values if old_values2 is None else old_values2)
-        adv, ret = flat(adv), flat(ret)
+        adv, ret, learn = flat(adv), flat(ret), valid[rows]
         n = obs.shape[0]
-        data = (obs, actions, old_logp, old_values, adv, ret)
+        data = (obs, actions, old_logp, old_values, adv, ret, learn)
         sums: dict[str, torch.Tensor] = {}
         count = 0
         stop = False
@@ -192,14 +205,19 @@ class PPO(OnPolicyAlgorithm):
             else:
                 perm = torch.randperm(n, device=self.device)
                 batches = (tuple(x[mb] for x in data) for mb in perm.split(cfg.batch_size))
-            for b_obs, b_act, b_logp, b_value, b_adv, b_ret in batches:
+            for b_obs, b_act, b_logp, b_value, b_adv, b_ret, b_learn in batches:
                 pi, value = self.policy(b_obs)
                 new_logp, entropy = self.policy.logp_entropy(pi, b_act)
-                if cfg.normalize_advantage and b_adv.numel() > 1:
+                if cfg.normalize_advantage and two:
+                    seen = b_adv[b_learn]
+                    if seen.numel() > 1:
+                        b_adv = (b_adv - seen.mean()) / (seen.std() + 1e-8)
+                elif cfg.normalize_advantage and b_adv.numel() > 1:
                     b_adv = (b_adv - b_adv.mean()) / (b_adv.std() + 1e-8)
                 terms = ppo_loss(
-                    new_logp, b_logp, b_adv, value, b_value, b_ret, entropy, clip, cfg.clip_value, record
-                )
+                    new_logp, b_logp, b_adv, value, b_value, b_ret, entropy, clip, cfg.clip_value, record,
+                    b_learn if two else None,
+                )  # fmt: skip
                 if cfg.target_kl is not None and float(terms["approx_kl"]) > 1.5 * cfg.target_kl:
                     stop = True  # the policy moved too far from the one that collected the rollout
                     break
@@ -223,7 +241,7 @@ class PPO(OnPolicyAlgorithm):
         for suffix, (r, v) in (
             {"": (ret, old_values)}
             if ret.dim() == 1
-            else {"": (ret[:, 0], old_values[:, 0]), "2": (ret[:, 1], old_values[:, 1])}
+            else {"": (ret[learn, 0], old_values[learn, 0]), "2": (ret[:, 1], old_values[:, 1])}
         ).items():
             var_ret = r.var()
             ev = float(1.0 - (r - v).var() / var_ret) if var_ret > 0 else 0.0
