@@ -16,8 +16,14 @@ The networks, each trained (one Adam over all of them):
                trained on the batch's real transitions by the Jensen-Shannon bound (default; Hjelm et
                al. 2019, https://arxiv.org/abs/1808.06670, eq. 4, with the softplus scale beta)
                    L_T = -( E_joint[-softplus_beta(-T)] - E_marginal[softplus_beta(T)] )
-               or by the DV bound; marginal samples pair each (s, s') with an action shuffled within
-               the batch. The MINE objective is what shapes phi (no frozen random encoding).
+               or by the DV bound. Marginal samples: ``reward: state``, each (s, s') paired with an
+               action shuffled within the batch; ``reward: pointwise``, each (s, s') with actions from
+               b(. | s) at the same state (Discrete: every action, weighted by b, the expectation
+               exactly; Box: ``action_samples`` draws from the module's generator), b held fixed
+               there. The MINE objective is what shapes phi (no frozen random encoding).
+    b          ``reward: pointwise`` only: a behaviour model b(a | phi(s)) of the actions the batch
+               holds (categorical; a tanh-Gaussian for bounded Box actions, a Gaussian otherwise),
+               fitted by maximum likelihood (phi held fixed).
     f          forward model phi(s') ~ f(phi(s), a), MSE on real transitions (phi held fixed).
     omega      source policy omega(a | s) (categorical; a tanh-Gaussian for Box actions), trained to
                maximise the DV bound at each state with samples from the model f, T held fixed:
@@ -30,17 +36,39 @@ The networks, each trained (one Adam over all of them):
                reaching states where its next action has influence (the thesis's eq. 4.14 pays
                eta * max_omega I(S', A | S), a quantity of the state, not of the step taken);
                ``reward: pointwise``: weight times the pointwise bound of the step itself,
-                   g(s, a, s') - log mean_a' exp g(s, a', s')
-               with g the critic's log ratio and a' every action (Box: K fixed points spread over
-               the action box), the log ratio of p(s' | s, a) to p(s' | s) under a uniform choice of
-               action; its mean over uniformly drawn actions is a lower bound on I(A; S' | s) for
-               that source whatever the critic (Barber and Agakov's, with q(a | s, s') proportional
-               to exp g). It pays for steps whose outcome the action taken tells apart from the
-               other actions'. A caveat: the critic learns from the batch's actions shuffled across
-               states, so where the behaviour's action depends on the state, g also carries that
-               dependence (I(A; S, S'), not only I(A; S' | S)), and so does this reward: it then
-               pays for acting predictably too. The state estimate is a DV bound on the model's
-               channel for any critic and has no such term.
+                   g(s, a, s') - log sum_a' b(a' | s) exp g(s, a', s')
+               with g the critic's log ratio and a' the behaviour model's actions at s (Discrete:
+               every action, weighted by b; Box: K draws from b with the fixed ``eval_eps``), which
+               is log q(a | s, s') - log b(a | s) with q(a | s, s') proportional to b(a | s) exp g, so
+               its mean over the behaviour's actions is Barber and Agakov's lower bound on
+               I(A; S' | s) under the behaviour whatever the critic, plus b's misfit KL(pi_b || b). With
+               joint actions from the behaviour pi_b and marginal ones from some q(a | s), the
+               critic's optimum is log p(a | s, s') / q(a | s) (plus a function of (s, s'), which the
+               reward cancels); where s' is noise that is log pi_b(a | s) / q(a | s), 0 only if q is
+               the behaviour at that state. Hence b for the critic's marginal and for the
+               reference: at the optimum the reward is log p(s' | s, a) / p(s' | s) with p(s' | s)
+               under the behaviour at s, 0 on noise whatever the behaviour (deterministic and
+               state-dependent included), and log(#actions) on steps the action controls where the
+               behaviour is uniform. The actions shuffled across the batch (q = p(a)) made g carry
+               log pi_b(a | s) / p(a), I(A; S, S') rather than I(A; S' | S): the reward paid for
+               acting predictably (log 4 per step on the controllability toy's noise under a
+               behaviour that is a function of the state). What this reward cannot be is the log
+               ratio under a uniform choice of action: p(s' | s, a') for an action a' the behaviour
+               never takes at s is not in the data, and a critic queried there (trained with b's
+               vanishing marginal weight on it) paid about 1 nat on that same noise. So it is the
+               step's information under the behaviour: it shrinks where the behaviour is
+               predictable, and is 0 on every step where the behaviour is deterministic, controlled
+               or not. Learning the critic from model samples instead has the same gap: the forward
+               model is deterministic and extrapolates to the actions never taken.
+               ``reward: state`` keeps the shuffled marginal: its estimate is a DV bound on the
+               model's channel under omega for any critic; the shuffle's term log pi_b(a | s) / p(a)
+               does not depend on s', so on noise it leaves the bound <= 0 (Jensen), and on a channel
+               where s' determines a it cancels (the critic is log p(s' | s, a) - log p(a)), whereas
+               the conditional critic, log p(s' | s, a) - log pi_b(a | s) there, gave a looser state
+               estimate under a state-dependent behaviour (1.08 nats against the shuffle's 1.37, true
+               log 4, on the toy's controlled part with the action chosen by the state 80% of the
+               time). Under ``reward: pointwise`` E_hat (logged as ``empowerment``) uses the
+               conditional critic.
 
 No target networks (the thesis code declared two and never used them).
 """
@@ -73,9 +101,12 @@ class EmpowermentConfig(IntrinsicMethodConfig):
     bound: Literal["js", "dv"] = "js"
     """MINE bound the critic is trained on: Jensen-Shannon (stable) or Donsker-Varadhan."""
     softplus_beta: float = Field(1.0, gt=0.0)
-    """Softplus scale beta of the Jensen-Shannon bound (the thesis's 1)."""
-    weight: float = Field(0.01, gt=0.0)
-    """Reward scale: r_int = weight * empowerment estimate (the thesis's 0.01)."""
+    """Softplus scale beta of the Jensen-Shannon bound (the thesis's 1); refused with ``bound: dv``,
+    which has no softplus."""
+    weight: float = Field(1.0, gt=0.0)
+    """Reward scale: r_int = weight * empowerment estimate (the thesis's eta, 0.01 in its preset).
+    Under ``normalize: true`` the normaliser divides it out, so a weight other than 1 is refused there:
+    size the bonus with ``coef`` (a small weight there only let the normaliser's epsilon act)."""
     reward: Literal["state", "pointwise"] = "state"
     """What a step earns: ``state`` the estimate E_hat(s') of the state reached, ``pointwise`` the
     pointwise MINE bound of the transition (s, a, s') taken."""
@@ -90,6 +121,25 @@ class EmpowermentConfig(IntrinsicMethodConfig):
     cnn: PixelEncoder = "nature"
     """Encoder on pixels: ``nature`` (the Nature DQN CNN, 512 features), ``thesis`` (its thesis
     variant, 128) or ``icm`` (the ICM paper's four 32x3x3/2 ELU convolutions on 42x42 frames, 288)."""
+
+    def inert(self, on_policy: bool) -> str | None:
+        if self.changed("weight") and self.normalize:
+            return (
+                "intrinsic.weight is cancelled by intrinsic.normalize=true (the reward is divided by the std "
+                "of its own return, so a constant scale does nothing): size the bonus with intrinsic.coef, "
+                "or set intrinsic.normalize=false to pay weight * empowerment"
+            )
+        if self.changed("softplus_beta") and self.bound == "dv":
+            return "intrinsic.softplus_beta shapes the js bound only; with intrinsic.bound=dv leave it out"
+        return super().inert(on_policy)
+
+    def inert_on(self, obs_space: gym.Space, action_space: gym.Space) -> str | None:
+        if self.changed("action_samples") and isinstance(action_space, gym.spaces.Discrete):
+            return (
+                "intrinsic.action_samples applies to Box actions only; with Discrete actions the estimate "
+                "sums over every action: leave it out"
+            )
+        return self._space_key(obs_space, pixels_only=("cnn",), vectors_only=("feature_dim",))
 
 
 def _softplus(x: torch.Tensor, beta: float) -> torch.Tensor:
@@ -159,18 +209,30 @@ class Empowerment(IntrinsicReward):
             self.forward_model = mlp(d + a_dim, cfg.hidden, d, cfg.activation)
             self.source = mlp(d, cfg.hidden, a_dim if self.discrete else 2 * a_dim, cfg.activation)
             self.critic = Critic(d, a_dim, cfg.hidden, cfg.activation)
-        self.nets = nn.ModuleDict(
-            {
-                "encoder": self.encoder,
-                "forward_model": self.forward_model,
-                "source": self.source,
-                "critic": self.critic,
-            }
-        ).to(self.device)
+            # Built last, so the other networks' initial weights do not depend on whether it exists.
+            self.behaviour = (
+                mlp(d, cfg.hidden, a_dim if self.discrete else 2 * a_dim, cfg.activation)
+                if cfg.reward == "pointwise"
+                else None
+            )
+            """``reward: pointwise`` only: b(a | phi(s)), phi(s) (B, d) -> logits (B, n) for Discrete, the
+            mean and log std (B, 2A) of a Gaussian over the action features (bounded Box: over their
+            atanh, a tanh-Gaussian) for Box."""
+        nets: dict[str, nn.Module] = {
+            "encoder": self.encoder,
+            "forward_model": self.forward_model,
+            "source": self.source,
+            "critic": self.critic,
+        }
+        if self.behaviour is not None:
+            nets["behaviour"] = self.behaviour
+        self.nets = nn.ModuleDict(nets).to(self.device)
         self.opt = self.adam(self.nets)
         self.eye = torch.eye(a_dim, device=self.device)
-        self.eval_eps = torch.randn(cfg.action_samples, a_dim, generator=self.generator, device=self.device)
-        """Box actions: the fixed noise (K, A) of the estimate, so a reward is a function of the state alone."""
+        k = 0 if self.discrete else cfg.action_samples  # Discrete sums over every action
+        self.eval_eps = torch.randn(k, a_dim, generator=self.generator, device=self.device)
+        """Box actions: the fixed noise (K, A) of the estimate, so a reward is a function of the state
+        alone; (0, A) for Discrete actions, which draw nothing."""
 
     def modules(self) -> dict[str, nn.Module]:
         return {"empowerment": self.nets}
@@ -225,25 +287,57 @@ class Empowerment(IntrinsicReward):
         flat = obs.reshape(-1, *obs.shape[len(lead) :])
         return self._model_bound(self.encoder(flat)).reshape(lead)
 
-    def _reference_actions(self) -> torch.Tensor:
-        """The actions a' (K, A) the pointwise bound compares the one taken with, each weighted 1 / K:
-        every action (Discrete); K fixed points spread uniformly over the action box in feature space,
-        [-1, 1]^A, made from ``eval_eps`` (bounded Box), or ``eval_eps`` itself (unbounded Box)."""
+    _ATANH_CLAMP = 1.0 - 1e-3
+    """Bounded Box: action features are clamped to +-this before atanh (actions on the bounds)."""
+
+    def _behaviour_params(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """b(. | z) for z (B, d). Discrete: log-probabilities (B, n) and an empty tensor; Box: the mean
+        and log std (B, A) each of the Gaussian (bounded Box: over atanh of the features)."""
+        assert self.behaviour is not None, "the behaviour model exists with reward: pointwise only"
+        out = self.behaviour(z)
         if self.discrete:
-            return self.eye
-        if self.bounded_actions:
-            return torch.erf(self.eval_eps / 2**0.5)  # N(0, 1) -> uniform on [-1, 1]
-        return self.eval_eps
+            return torch.log_softmax(out, dim=-1), out.new_empty(0)
+        mean, log_std = out.chunk(2, dim=-1)
+        return mean, log_std.clamp(-5.0, 2.0)
+
+    def _behaviour_nll(self, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """-log b(a | z) (B,) of action features a (B, A), up to terms free of b's parameters (the
+        Gaussian's log sqrt(2 pi) and, bounded Box, the tanh Jacobian)."""
+        p, log_std = self._behaviour_params(z)
+        if self.discrete:
+            return -(p * a).sum(-1)
+        u = torch.atanh(a.clamp(-self._ATANH_CLAMP, self._ATANH_CLAMP)) if self.bounded_actions else a
+        return (0.5 * ((u - p) / log_std.exp()).pow(2) + log_std).sum(-1)
+
+    def _behaviour_actions(self, z: torch.Tensor, fresh: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actions a' (B, K, A) drawn from (or spanning) the behaviour model b(. | z) at each state and
+        their log weights (B, K) (each row's weights sum to 1): the critic's marginal (training) and the
+        pointwise reward's reference. Discrete: K = n, every action, weighted by b (the expectation
+        exactly); Box: K samples, each weighted 1 / K, with new noise from the module's generator when
+        ``fresh`` (training), else the fixed ``eval_eps`` (the reward)."""
+        b = z.shape[0]
+        p, log_std = self._behaviour_params(z)
+        if self.discrete:
+            return self.eye.expand(b, -1, -1), p
+        k, a_dim = self.cfg.action_samples, self.action_dim
+        if fresh:
+            eps = torch.randn(b, k, a_dim, generator=self.generator, device=self.device)
+        else:
+            eps = self.eval_eps.expand(b, -1, -1)
+        u = p[:, None] + log_std.exp()[:, None] * eps
+        a = torch.tanh(u) if self.bounded_actions else u
+        return a, torch.full((b, k), -math.log(k), device=self.device)
 
     def _pointwise(self, z: torch.Tensor, actions: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
-        """The pointwise bound of real transitions (B,): g(z, a, z') - log mean_a' exp g(z, a', z'), g the
-        critic's log ratio, a' the reference actions: the log ratio of p(s' | s, a) to p(s' | s) under
-        a uniform choice of action, by the critic. Where s' does not depend on the action, g does not
-        either (at the critic's optimum) and the reward is 0."""
-        ref = self._reference_actions()
-        g_all = self._log_ratio(self.critic.grid(z, ref.expand(z.shape[0], -1, -1), z_next[:, None]))
+        """The pointwise bound of real transitions (B,): g(z, a, z') - log sum_a' b(a' | z) exp g(z, a', z'),
+        g the critic's log ratio, a' the behaviour model's actions at the same state (Discrete: every
+        action, weighted by b; Box: K draws with the fixed ``eval_eps``, each 1 / K): the log ratio of
+        p(s' | s, a) to p(s' | s) under the behaviour at s, by the critic. Where s' does not depend on
+        the action, that is 0 whatever the behaviour (at the critic's optimum)."""
+        ref, log_w = self._behaviour_actions(z, fresh=False)
+        g_all = self._log_ratio(self.critic.grid(z, ref, z_next[:, None])).squeeze(-1)
         g_real = self._log_ratio(self.critic(z, self.action_features(actions), z_next))
-        return g_real - (torch.logsumexp(g_all.squeeze(-1), dim=-1) - math.log(ref.shape[0]))
+        return g_real - torch.logsumexp(g_all + log_w, dim=-1)
 
     def _reward_of(self, z: torch.Tensor, actions: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
         if self.cfg.reward == "pointwise":
@@ -276,15 +370,30 @@ class Empowerment(IntrinsicReward):
     def _learn(
         self, z: torch.Tensor, z_next: torch.Tensor, actions: torch.Tensor
     ) -> dict[str, torch.Tensor | float]:
-        """The critic's, forward model's and source policy's losses and one optimizer step."""
+        """The critic's, forward model's, source policy's (and, ``reward: pointwise``, the behaviour
+        model's) losses and one optimizer step. z, z_next (B, d), actions as the batch holds them."""
         cfg = self.cfg
         b = z.shape[0]
         a = self.action_features(actions)
-        # Critic and encoder on real transitions; marginal: actions shuffled within the batch.
-        perm = torch.randperm(b, generator=self.generator, device=self.device)
-        t_joint, t_marg = self.critic(z, a, z_next), self.critic(z, a[perm], z_next)
         uniform = torch.full((1, b), 1.0 / b, device=self.device)
-        critic_bound = mine_bound(t_joint[None], uniform, t_marg[None], uniform, cfg.bound, cfg.softplus_beta)
+        t_joint = self.critic(z, a, z_next)  # critic and encoder on the real transitions (B,)
+        terms: dict[str, torch.Tensor | float] = {}
+        if self.behaviour is None:  # reward: state: marginal, actions shuffled within the batch
+            perm = torch.randperm(b, generator=self.generator, device=self.device)
+            t_marg, w_marg = self.critic(z, a[perm], z_next)[None], uniform
+            behaviour_loss = torch.zeros((), device=self.device)
+        else:
+            # Behaviour model b(a | phi(s)) by maximum likelihood on the batch's actions, phi held fixed.
+            behaviour_loss = self._behaviour_nll(z.detach(), a).mean()
+            terms["loss_behaviour"] = behaviour_loss.detach()
+            # Marginal: each (s, s') with actions from b(. | s) at the same state (b held fixed), so the
+            # optimum is log p(s' | s, a) / p(s' | s) under the behaviour at s (a function of (s, s')
+            # aside), not the shuffle's log p(a | s, s') / p(a): I(A; S' | S), not I(A; S, S').
+            with torch.no_grad():
+                ref, log_w = self._behaviour_actions(z.detach(), fresh=True)
+            t_marg = self.critic.grid(z, ref, z_next[:, None]).reshape(1, -1)  # (1, B*K)
+            w_marg = (log_w.exp() / b).reshape(1, -1)
+        critic_bound = mine_bound(t_joint[None], uniform, t_marg, w_marg, cfg.bound, cfg.softplus_beta)
         critic_loss = -critic_bound.mean()
         # Forward model in feature space, phi held fixed.
         pred = self.forward_model(torch.cat([z.detach(), a], dim=-1))
@@ -293,10 +402,11 @@ class Empowerment(IntrinsicReward):
         with frozen(self.critic, self.forward_model):
             source_bound = self._model_bound(z.detach(), fresh=True)
         source_loss = -source_bound.mean()
-        loss = critic_loss + forward_loss + source_loss
+        loss = critic_loss + behaviour_loss + forward_loss + source_loss
         self.step(loss, self.opt, list(self.nets.parameters()))
         return {
             "loss_critic": critic_loss.detach(),
+            **terms,
             "loss_forward": forward_loss.detach(),
             "loss_source": source_loss.detach(),
             "empowerment": source_bound.detach().mean(),
