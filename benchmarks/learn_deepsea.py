@@ -11,7 +11,7 @@ Settings: DQN as the learning check (DQN_DEEPSEA, with RND and ICM at coef 10); 
 with its classic-control family defaults (PPO 8 envs; A2C 16 with normalised obs and rewards, 8 and
 nothing normalised in earlier runs, BENCHMARKS.md; REINFORCE 1 env; discrete SAC 1 env); each method
 with its own defaults. Every finished run is appended to
-``benchmarks/results/deepsea/runs.jsonl`` and skipped when met again, so the grid can be spread over
+``benchmarks/results/deepsea/runs_v2.jsonl`` (``RUNS``) and skipped when met again, so the grid can be spread over
 sessions; a run stopped by a signal (SIGINT / SIGTERM) is appended too, marked ``stopped``, shown as a
 lower bound ("not found in X steps") and run again when met; ``--report`` prints the table from it.
 
@@ -100,8 +100,14 @@ def run_one(algo: str, method: str, size: int, steps: int, seed: int, extra: lis
     return out
 
 
-def load_runs() -> list[dict[str, Any]]:
-    f = RESULTS / "runs.jsonl"
+RUNS = "runs_v2.jsonl"
+"""Runs made since issue 23's fixes (one Deep Sea mapping per run, RND trained as its references, the
+executed action, the intrinsic bootstrap, ...); ``runs.jsonl`` holds the runs made before them
+(``--runs runs.jsonl --report`` prints their table)."""
+
+
+def load_runs(name: str = RUNS) -> list[dict[str, Any]]:
+    f = RESULTS / name
     return [json.loads(line) for line in f.read_text().splitlines()] if f.exists() else []
 
 
@@ -165,14 +171,15 @@ def main() -> int:
         help="config override KEY=VALUE for every run, recorded with it (a variant of the grid)",
     )
     ap.add_argument("--report", action="store_true")
+    ap.add_argument("--runs", default=RUNS, help=f"results file under {RESULTS.name}/ (default {RUNS})")
     args = ap.parse_args()
     if args.report:
-        print(report(load_runs(), args.steps, args.extra, args.seed))
+        print(report(load_runs(args.runs), args.steps, args.extra, args.seed))
         return 0
     RESULTS.mkdir(parents=True, exist_ok=True)
     done = {
         (r["algo"], r["method"], r["size"], r["seed"], r["budget"], tuple(r.get("set", []))): r
-        for r in load_runs()
+        for r in load_runs(args.runs)
         if not r.get("stopped")  # a stopped run is run again
     }
     for algo in args.algos:
@@ -183,7 +190,7 @@ def main() -> int:
                 if r is None:
                     print(f"{algo} + {method}, N={size} ...", file=sys.stderr, flush=True)
                     r = run_one(algo, method, size, args.steps, args.seed, args.extra)
-                    with (RESULTS / "runs.jsonl").open("a") as f:
+                    with (RESULTS / args.runs).open("a") as f:
                         f.write(json.dumps(r) + "\n")
                     print(f"    {r}", file=sys.stderr, flush=True)
                     if r.get("stopped"):
@@ -194,7 +201,7 @@ def main() -> int:
                         return 1
                 if not r["solved"]:
                     break  # larger sizes are harder: the first failure ends this learner x method
-    print(report(load_runs(), args.steps, args.extra, args.seed))
+    print(report(load_runs(args.runs), args.steps, args.extra, args.seed))
     return 0
 
 

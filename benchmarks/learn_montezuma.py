@@ -14,7 +14,8 @@ greedy and sampled actions): mean score and the rooms entered over all its games
 Usage: python benchmarks/learn_montezuma.py --algo ppo --method rnd [--frames 2000000] [--seed 0]
            [--games 5] [--threads 1] [--set KEY=VALUE ...]
        python benchmarks/learn_montezuma.py --report      # Markdown table of every stored result
-Results: benchmarks/results/montezuma/<algo>_<method>_s<seed>[_<key>-<value> per --set].json
+Results: benchmarks/results/montezuma/v2/<algo>_<method>_s<seed>[_<key>-<value> per --set].json (runs
+made before issue 23's fixes: benchmarks/results/montezuma/, ``--report --before``)
 """
 
 from __future__ import annotations
@@ -31,7 +32,10 @@ from bench_intrinsic import quiet_overrides
 from rlstudy.io.logging import read_csv
 
 GAME = "ALE/MontezumaRevenge-v5"
-RESULTS = Path(__file__).resolve().parent / "results" / "montezuma"
+BEFORE = Path(__file__).resolve().parent / "results" / "montezuma"
+"""Runs made before issue 23's fixes (RND's predictor one step per rollout, ...): ``--report --before``."""
+RESULTS = BEFORE / "v2"
+"""Runs made since issue 23's fixes (RND trained 4 x 4 per rollout as its references, ...)."""
 PUBLISHED = (
     "Published, for scale (far larger budgets): RND paper (Burda et al. 2018) PPO + RND 8,152 and PPO "
     "without a bonus 2,497, both at about 2 billion frames; CleanRL's PPO without a bonus 0.08 at 40M "
@@ -53,6 +57,7 @@ def summarize_training(run_dir: Path) -> dict[str, Any]:
         "best_score": max(scores, default=0.0),
         "mean_score": sum(scores) / len(scores) if scores else 0.0,
         "scoring_episodes": len(scoring),
+        "key_episodes": sum(s >= 100 for s in scores),  # the first key is worth 100
         "first_score_step": scoring[0] if scoring else None,
         "max_rooms_in_an_episode": max(rooms, default=0),
     }
@@ -105,10 +110,10 @@ def result_name(algo: str, method: str, seed: int, extra: list[str]) -> str:
     return "_".join([f"{algo}_{method}_s{seed}", *tags]) + ".json"
 
 
-def report() -> str:
-    rows = [json.loads(p.read_text()) for p in sorted(RESULTS.glob("*.json"))]
+def report(folder: Path = RESULTS) -> str:
+    rows = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
     lines = [
-        "| algo | method | seed | frames | training episodes | best score | episodes scoring | "
+        "| algo | method | seed | frames | training episodes | best score | episodes scoring (key, >= 100) | "
         "first score at step | most rooms in an episode | greedy score / rooms | sampled score / rooms | "
         "hours |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|---:|",
@@ -118,7 +123,7 @@ def report() -> str:
         method = r["method"] + (f" ({', '.join(r['set'])})" if r.get("set") else "")
         lines.append(
             f"| {r['algo'].upper()} | {method} | {r['seed']} | {r['frames']:,} | {r['episodes']:,} | "
-            f"{r['best_score']:.0f} | {r['scoring_episodes']} | {first} | {r['max_rooms_in_an_episode']} | "
+            f"{r['best_score']:.0f} | {r['scoring_episodes']} ({r.get('key_episodes', '-')}) | {first} | {r['max_rooms_in_an_episode']} | "
             f"{r['greedy_mean']:.0f} / {r['greedy_rooms']} | {r['sampled_mean']:.0f} / {r['sampled_rooms']} | "
             f"{r['train_seconds'] / 3600:.2f} |"
         )
@@ -136,9 +141,10 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], help="config override, KEY=VALUE")
     ap.add_argument("--run-dir", type=Path, default=None)
     ap.add_argument("--report", action="store_true", help="print the table of every stored result")
+    ap.add_argument("--before", action="store_true", help="with --report: the runs made before issue 23")
     a = ap.parse_args()
     if a.report:
-        print(report())
+        print(report(BEFORE if a.before else RESULTS))
         return 0
     result = run(a)
     RESULTS.mkdir(parents=True, exist_ok=True)

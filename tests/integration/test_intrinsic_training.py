@@ -35,7 +35,7 @@ CONTINUOUS = ["ddpg", "td3", "sac"]
 METHODS = ["curiosity", "empowerment", "rnd"]
 SMALL_IM = {
     "curiosity": ["intrinsic.hidden=[16]", "intrinsic.feature_dim=8"],
-    "empowerment": ["intrinsic.hidden=[16]", "intrinsic.feature_dim=8", "intrinsic.action_samples=4"],
+    "empowerment": ["intrinsic.hidden=[16]", "intrinsic.feature_dim=8"],
     "rnd": ["intrinsic.hidden=[16]", "intrinsic.feature_dim=8", "intrinsic.init_steps=20"],
 }
 
@@ -302,10 +302,10 @@ def test_intrinsic_section_is_chosen_by_name(tmp_path: Path) -> None:
     c2 = build_config("dqn", "CartPole-v1", config=c, intrinsic="curiosity")
     assert isinstance(c2.intrinsic, CuriosityConfig) and c2.intrinsic.coef == 0.5 and c2.intrinsic.lr == 1e-3
     f = tmp_path / "run.yaml"
-    f.write_text("intrinsic:\n  name: empowerment\n  weight: 0.02\n")
+    f.write_text("intrinsic:\n  name: empowerment\n  normalize: false\n  weight: 0.02\n")
     c3 = build_config("dqn", "CartPole-v1", config=f)
     assert isinstance(c3.intrinsic, EmpowermentConfig) and c3.intrinsic.weight == 0.02
-    c4 = build_config("dqn", "CartPole-v1", intrinsic={"name": "curiosity", "eta": 2.0})
+    c4 = build_config("dqn", "CartPole-v1", intrinsic={"name": "curiosity", "normalize": False, "eta": 2.0})
     assert isinstance(c4.intrinsic, CuriosityConfig) and c4.intrinsic.eta == 2.0
     assert isinstance(build_config("dqn", "CartPole-v1").intrinsic, NoIntrinsicConfig)
 
@@ -345,19 +345,20 @@ def test_a_file_section_without_a_name_is_kept_whole_under_im() -> None:
 
 
 def test_thesis_preset_carries_values_per_method() -> None:
-    """The preset's by_intrinsic section folds in for the method chosen. beta, lam, eta, softplus_beta
-    and weight equal the methods' own defaults (they are the thesis's values); cnn and update_every
-    differ from what DQN on Atari gets without the preset, so they show the section is applied."""
+    """The preset's by_intrinsic section folds in for the method chosen: the thesis's plain sum of
+    rewards (normalize off), its forward-loss weight (beta 0.8 in Pathak et al.'s form), eta, softplus
+    beta and weight; cnn and update_every differ from what DQN on Atari gets without the preset, so
+    they show the section is applied."""
     plain = build_config("dqn", "ALE/Pong-v5", intrinsic="curiosity")
     assert isinstance(plain.intrinsic, CuriosityConfig)
     assert (plain.intrinsic.cnn, plain.intrinsic.update_every) == ("icm", 4)  # DQN's Atari IM default
     cur = build_config("dqn", "ALE/Pong-v5", config="thesis", intrinsic="curiosity")
     assert isinstance(cur.intrinsic, CuriosityConfig)
-    assert (cur.intrinsic.beta, cur.intrinsic.lam, cur.intrinsic.eta) == (0.2, 0.1, 1.0)
+    assert (cur.intrinsic.normalize, cur.intrinsic.beta, cur.intrinsic.eta) == (False, 0.8, 1.0)
     assert (cur.intrinsic.cnn, cur.intrinsic.update_every) == ("thesis", 1)
     emp = build_config("dqn", "ALE/Pong-v5", config="thesis", overrides=["intrinsic.name=empowerment"])
     assert isinstance(emp.intrinsic, EmpowermentConfig)
-    assert (emp.intrinsic.softplus_beta, emp.intrinsic.weight) == (1.0, 0.01)
+    assert (emp.intrinsic.normalize, emp.intrinsic.softplus_beta, emp.intrinsic.weight) == (False, 1.0, 0.01)
     assert (emp.intrinsic.cnn, emp.intrinsic.update_every) == ("thesis", 1)
     assert isinstance(build_config("dqn", "ALE/Pong-v5", config="thesis").intrinsic, NoIntrinsicConfig)
 
@@ -680,3 +681,30 @@ def test_rnd_warm_up_runs_init_steps_random_steps_before_training(tmp_path: Path
     cur = rlstudy.create("ppo", "CartPole-v1", run_dir=tmp_path / "cur", quiet=True, intrinsic="curiosity")
     assert cur.intrinsic is not None and cur.intrinsic.warmup_steps() == 0
     cur.close()
+
+
+@pytest.mark.parametrize("total", [150, 300])
+def test_off_policy_normaliser_waits_for_learning_to_start(tmp_path: Path, total: int) -> None:
+    """Before ``learning_starts`` an off-policy run's queued steps are rewarded for intrinsic_return
+    only: the intrinsic-return normaliser first moves with the block whose boundary trains (steps 201
+    to 204 here), so an untrained module's rewards (100k steps for DQN on Atari) do not weigh on its
+    count-weighted moments. Before the fix it counted every step from the first."""
+    agent = rlstudy.create(
+        "dqn",
+        "CartPole-v1",
+        run_dir=tmp_path / "run",
+        quiet=True,
+        total_steps=total,
+        intrinsic="rnd",
+        overrides=[*QUIET, *small_algo("dqn"), "algo.learning_starts=200", *SMALL_IM["rnd"]],
+    )
+    agent.train()
+    norm = agent.intrinsic_norm
+    assert norm is not None
+    episodes = read_csv(agent.run_dir / "episodes.csv")
+    agent.close()
+    assert episodes and any(float(e["intrinsic_return"]) != 0.0 for e in episodes)  # still logged
+    if total < 200:
+        assert norm.rms.count == pytest.approx(1e-4)  # untouched
+    else:  # the blocks ending at 204, 208, ..., 300: at most 100 steps (the autoreset steps not counted)
+        assert 80 <= norm.rms.count - 1e-4 <= 100

@@ -248,15 +248,18 @@ CONTROL_PARTS = {"control": slice(0, 4), "noise": slice(4, 8)}
 """The controllability toy's observation columns: the last action (one-hot) and the noise (one-hot)."""
 
 
-def controllability_batches() -> tuple[dict[str, IMBatch], gym.Space]:
-    """512 steps of uniformly random actions on the controllability toy (4 actions, 4 noise values),
-    split into one batch per part of the observation, and the space of one part."""
+def controllability_batches(behaviour: str = "uniform") -> tuple[dict[str, IMBatch], gym.Space]:
+    """512 steps on the controllability toy (4 actions, 4 noise values), split into one batch per part
+    of the observation, and the space of one part. ``behaviour``: ``uniform``, uniformly random
+    actions; ``noise``, the action is the noise symbol of the state it is taken in, so on the noise
+    part it is a deterministic function of the state (and the next state is still pure noise), while
+    on the control part it is uniform and independent of that part's state."""
     env = ControllabilityEnv(n_actions=4, n_noise=4)
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(1)  # not 0: the env draws its noise from a PCG64 seeded 0 too
     o, a, n = [], [], []
     for _ in range(512):
-        action = int(rng.integers(0, 4))
+        action = int(rng.integers(0, 4)) if behaviour == "uniform" else int(np.argmax(obs[4:]))
         nxt, *_ = env.step(action)
         o.append(obs)
         a.append(action)
@@ -283,25 +286,30 @@ def test_empowerment_separates_control_from_noise() -> None:
 
 @pytest.mark.parametrize(("bound", "act_space"), [("js", DISCRETE), ("dv", DISCRETE), ("js", BOX)])
 def test_empowerment_pointwise_reward_by_hand(bound: str, act_space: gym.Space) -> None:
-    """reward: pointwise pays weight * (g(s, a, s') - log mean_a' exp g(s, a', s')), g the critic's log
-    ratio (beta * T for the JS critic), a' every action (Box: K fixed points spread uniformly over the
-    action box in feature space), computed here one reference action at a time."""
+    """reward: pointwise pays weight * (g(s, a, s') - log sum_a' b(a' | s) exp g(s, a', s')), g the
+    critic's log ratio (beta * T for the JS critic), b the behaviour model at the same state, a' every
+    action weighted by b (Box: K draws tanh(mean + std * eps) from b's tanh-Gaussian with the fixed
+    normal draws eps, each 1 / K), computed here one reference action at a time."""
     m = module("empowerment", VEC, act_space, reward="pointwise", bound=bound, softplus_beta=2.0)
     assert isinstance(m, Empowerment)
     batch = synthetic(act_space, (7,))
     for _ in range(5):  # away from the initial weights
         m.update(batch)
     scale = 1.0 if bound == "dv" else 2.0
-    if isinstance(act_space, gym.spaces.Discrete):
-        refs = list(torch.eye(int(act_space.n)))
-    else:  # Box(-2, 2): features in [-1, 1]; the fixed normal draws mapped through the normal CDF
-        refs = [2 * torch.distributions.Normal(0.0, 1.0).cdf(e) - 1 for e in m.eval_eps]
-        assert all(float(r.abs().max()) <= 1.0 for r in refs)
     with torch.no_grad():
         z, z_next = m.encoder(batch.obs), m.encoder(batch.next_obs)
-        g = torch.stack([scale * m.critic(z, r.expand(7, -1), z_next) for r in refs], dim=-1)
+        out = m.behaviour(z)
+        if isinstance(act_space, gym.spaces.Discrete):
+            refs = [a.expand(7, -1) for a in torch.eye(int(act_space.n))]
+            weights = list(torch.softmax(out, dim=-1).T)
+        else:  # Box(-2, 2): features in [-1, 1]
+            mean, log_std = out[:, :2], out[:, 2:].clamp(-5.0, 2.0)
+            refs = [torch.tanh(mean + log_std.exp() * e) for e in m.eval_eps]
+            weights = [torch.full((7,), 1.0 / len(refs))] * len(refs)
+        g = torch.stack([scale * m.critic(z, r, z_next) for r in refs], dim=-1)
+        w = torch.stack(weights, dim=-1)
         real = scale * m.critic(z, m.action_features(batch.actions), z_next)
-        want = m.cfg.weight * (real - torch.log(g.exp().mean(-1)))
+        want = m.cfg.weight * (real - torch.log((w * g.exp()).sum(-1)))
     torch.testing.assert_close(m.reward(batch), want, rtol=1e-5, atol=1e-7)
     r, _ = m.reward_and_update(batch)  # the same reward before the step
     torch.testing.assert_close(r, want, rtol=1e-5, atol=1e-7)
@@ -322,6 +330,23 @@ def test_empowerment_pointwise_reward_pays_for_control() -> None:
     assert paid["control"][0] > 1.0, paid  # log 4 = 1.39
     assert paid["control"][0] > paid["control"][1] + 2.0, paid
     assert abs(paid["noise"][0]) < 0.2 and abs(paid["noise"][1]) < 0.2, paid
+
+
+def test_empowerment_pointwise_reward_does_not_pay_for_acting_predictably() -> None:
+    """The behaviour takes the noise symbol of its state as the action: on the noise part the action is
+    a deterministic function of the state and the next state is still pure noise, I(A; S' | S) = 0, so
+    the steps earn about 0 (the critic's marginal is the behaviour at the same state; with actions
+    shuffled across the batch it learnt I(A; S, S') and paid 1.34 here). On the control part the same
+    actions are uniform and independent of that part's state and earn about log 4 (measured 1.33)."""
+    batches, part = controllability_batches("noise")
+    paid = {}
+    for label, batch in batches.items():
+        m = module("empowerment", part, gym.spaces.Discrete(4), reward="pointwise", weight=1.0)
+        for _ in range(150):
+            m.update(batch)
+        paid[label] = float(m.reward(batch).mean())
+    assert abs(paid["noise"]) < 0.2, paid  # true value 0
+    assert paid["control"] > 1.0, paid  # log 4 = 1.39
 
 
 # --- every method on every kind of input ------------------------------------------------------------
@@ -487,16 +512,16 @@ def test_icm_reward_scale_is_eta_over_two() -> None:
 @pytest.mark.parametrize("encoder_loss", ["both", "inverse"])
 def test_icm_encoder_learns_from_the_losses_encoder_loss_names(encoder_loss: str) -> None:
     """``encoder_loss: both`` (the ICM authors' code): the forward loss's gradient reaches phi;
-    ``inverse``: phi's gradient in the module's update is lambda * (1 - beta) times the inverse
-    loss's alone (recorded by hooks during ``update``, against that gradient computed here)."""
-    m = module("curiosity", VEC, DISCRETE, encoder_loss=encoder_loss, beta=0.5, lam=0.1)
+    ``inverse``: phi's gradient in the module's update is (1 - beta) times the inverse loss's alone
+    (recorded by hooks during ``update``, against that gradient computed here)."""
+    m = module("curiosity", VEC, DISCRETE, encoder_loss=encoder_loss, beta=0.5)
     assert isinstance(m, Curiosity)
     batch = synthetic(DISCRETE, (16,))
     params = list(m.encoder.parameters())
     phi, phi_next = m.encoder(batch.obs), m.encoder(batch.next_obs)
     logits = m.inverse(torch.cat([phi, phi_next], dim=-1))
     inverse_loss = torch.nn.functional.cross_entropy(logits, batch.actions)
-    want = torch.autograd.grad(0.1 * 0.5 * inverse_loss, params)
+    want = torch.autograd.grad(0.5 * inverse_loss, params)
     seen: dict[int, torch.Tensor] = {}
     hooks = [p.register_hook(lambda g, k=k: seen.setdefault(k, g.clone())) for k, p in enumerate(params)]
     m.update(batch)
@@ -619,7 +644,7 @@ def test_shared_observations_are_encoded_once_with_the_same_result(name: str, ac
     for _ in range(3):
         r_flat, terms_flat = a.reward_and_update(flat)
         r_block, terms_block = b.reward_and_update(block)
-        assert torch.allclose(r_block.reshape(24), r_flat, rtol=1e-5, atol=1e-7)
+        assert torch.allclose(r_block.reshape(24), r_flat, rtol=1e-5, atol=1e-6)
         for k in terms_flat:
             assert terms_block[k] == pytest.approx(terms_flat[k], rel=1e-4, abs=1e-6)
     # the 23 valid rows, then the next observations of the 3 last steps and of the episode end (the

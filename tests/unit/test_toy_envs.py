@@ -112,6 +112,56 @@ def test_deep_sea_mapping_seed_shares_one_problem_across_env_seeds() -> None:
     envs.close()
 
 
+def test_run_env_kwargs_give_deep_sea_the_run_seed_as_its_mapping_seed() -> None:
+    """An explicit mapping_seed (null included) wins; envs without one keep their kwargs."""
+    from rlstudy.envs.toy import run_env_kwargs
+
+    assert run_env_kwargs("rlstudy/DeepSea-v0", {}, 5) == {"mapping_seed": 5}
+    assert run_env_kwargs("rlstudy/DeepSea20-v0", {"size": 9}, 2) == {"size": 9, "mapping_seed": 2}
+    assert run_env_kwargs("rlstudy/DeepSea-v0", {"mapping_seed": 3}, 5) == {"mapping_seed": 3}
+    assert run_env_kwargs("rlstudy/DeepSea-v0", {"mapping_seed": None}, 5) == {"mapping_seed": None}
+    for env_id in ("rlstudy/Grid-v0", "rlstudy/Counter-v0", "CartPole-v1"):
+        assert run_env_kwargs(env_id, {}, 5) == {}
+
+
+def _mappings(envs: gym.vector.VectorEnv) -> list[np.ndarray]:
+    return [e.unwrapped.action_right.copy() for e in envs.envs]  # type: ignore[attr-defined]
+
+
+def test_a_run_faces_one_deep_sea_mapping_drawn_from_its_seed(tmp_path, quiet_overrides) -> None:
+    """Issue 23 (7): the 4 training envs of a run (env seeds s .. s + 3) share one action mapping, the
+    run's evaluation envs (seeded apart) face the same one, another run seed draws another, and an
+    explicit env.kwargs.mapping_seed still wins."""
+    import rlstudy
+
+    def run(seed: int, *extra: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        agent = rlstudy.create(
+            "a2c",
+            "rlstudy/DeepSea-v0",
+            seed=seed,
+            num_envs=4,
+            total_steps=40,
+            run_dir=tmp_path / f"s{seed}{len(extra)}",
+            quiet=True,
+            overrides=[*quiet_overrides, "env.kwargs.size=8", *extra],
+        )
+        try:
+            agent.train()
+            agent.evaluate(episodes=2)
+            return _mappings(agent.envs), _mappings(agent._eval_envs)  # type: ignore[arg-type]
+        finally:
+            agent.close()
+
+    train0, eval0 = run(0)
+    train1, eval1 = run(1)
+    for train, evaluation in ((train0, eval0), (train1, eval1)):
+        assert len(train) == 4 and len(evaluation) == 2
+        assert all((m == train[0]).all() for m in train + evaluation)
+    assert (train0[0] != train1[0]).any()
+    explicit, _ = run(1, "env.kwargs.mapping_seed=0")
+    assert all((m == train0[0]).all() for m in explicit)
+
+
 def test_deep_sea_state_round_trip() -> None:
     env = DeepSeaEnv(8)
     env.reset(seed=2)

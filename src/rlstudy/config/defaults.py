@@ -2,7 +2,7 @@
 
 Values follow rl-baselines3-zoo's tuned hyperparameters (hyperparams/<algo>.yml) where the zoo has them,
 so that ``rlstudy train ALGO ENV`` learns well without a config file. Layering, lowest first:
-schema defaults < family defaults < env-id defaults < config file < CLI flags < --set overrides.
+schema defaults < algorithm defaults < family defaults < env-id defaults < config file < CLI flags < --set overrides.
 """
 
 from __future__ import annotations
@@ -60,6 +60,12 @@ DQN_ATARI_IM: dict[str, Any] = {
     "curiosity": {"intrinsic": {"update_every": 4, "cnn": "icm"}},
     "empowerment": {"intrinsic": {"update_every": 4, "cnn": "icm"}},
 }
+
+# RND with an on-policy learner trains its predictor as its references (CleanRL ppo_rnd_envpool.py,
+# OpenAI's RND code): 4 epochs x 4 minibatches per rollout, each masked to update_proportion 0.25.
+ONPOLICY_RND: dict[str, Any] = {"by_intrinsic": {"rnd": {"intrinsic": {"epochs": 4, "minibatches": 4}}}}
+ALGO_DEFAULTS: dict[str, dict[str, Any]] = {algo: ONPOLICY_RND for algo in ("ppo", "a2c", "reinforce")}
+"""Layers per algorithm whatever the env, below the family defaults."""
 
 CLASSIC_EVAL: dict[str, Any] = {"eval_every": 25_000, "eval_episodes": 10, "eval_envs": 10}
 
@@ -369,7 +375,7 @@ def env_family(env_id: str) -> str:
 
 def builtin_defaults(algo: str, env_id: str) -> list[dict[str, Any]]:
     """The default layers for this pair, lowest first."""
-    layers = []
+    layers = [ALGO_DEFAULTS[algo]] if algo in ALGO_DEFAULTS else []
     fam = FAMILY_DEFAULTS.get((algo, env_family(env_id)))
     if fam:
         layers.append(fam)

@@ -121,8 +121,10 @@ def _format_error(err: ValidationError, prefix: str) -> str:
     return f"invalid config value {where}: {msg}{shown}"
 
 
-def validate(data: dict[str, Any]) -> RunConfig:
-    """Validate a fully merged dict into a RunConfig (the algorithm section chosen by algo.name)."""
+def validate(data: dict[str, Any], refuse_inert: bool = True) -> RunConfig:
+    """Validate a fully merged dict into a RunConfig (the algorithm section chosen by algo.name).
+    ``refuse_inert``: refuse intrinsic keys set where they cannot act (``IntrinsicMethodConfig.inert``);
+    a saved run's config is read without that check, so runs made before a refusal still load."""
     from rlstudy.algos import ALGORITHMS
     from rlstudy.intrinsic import parse_intrinsic
 
@@ -148,6 +150,9 @@ def validate(data: dict[str, Any]) -> RunConfig:
     if raw_im is not None and not isinstance(raw_im, dict):
         raise ConfigError("intrinsic must be a mapping such as {name: rnd}, or set --im NAME")
     im_cfg = parse_intrinsic(raw_im)
+    refusal = im_cfg.inert(ALGORITHMS[name].on_policy) if refuse_inert else None
+    if refusal is not None:
+        raise ConfigError(refusal)
     if "value_heads" in algo_cls.model_fields:  # derived: a second head for a second reward stream
         two = ALGORITHMS[name].on_policy and im_cfg.name != "none" and not im_cfg.episodic
         algo["value_heads"] = 2 if two else 1
@@ -279,6 +284,7 @@ def build_config(
     if env is None:
         raise ConfigError("no environment given: pass ENV_ID on the command line or set env.id in the config")
     from rlstudy.envs.factory import check_env_id
+    from rlstudy.envs.toy import run_env_kwargs
 
     check_env_id(str(env))
     layers = [*builtin_defaults(str(name), str(env)), file_data, im_layer, *override_layers]
@@ -305,12 +311,24 @@ def build_config(
     merged = deep_merge(merged, flag_data)
     for layer in (im_layer, *override_layers):
         merged = merge_layer(merged, layer, im_defaults)
-    return validate(merged)
+    cfg = validate(merged)
+    # Deep Sea: one action mapping per run, drawn from the run's seed, for every env built from the
+    # config (training, evaluation, warm-up, video); an explicit env.kwargs.mapping_seed wins
+    kwargs = run_env_kwargs(cfg.env.id, cfg.env.kwargs, cfg.train.seed)
+    if kwargs != cfg.env.kwargs:
+        cfg.env.kwargs = kwargs
+    return cfg
 
 
 def load_run_config(path: str | Path) -> RunConfig:
-    """Read a run's saved config.yaml back into a RunConfig."""
-    return validate(read_yaml(path))
+    """Read a run's saved config.yaml back into a RunConfig (keys since removed, which never acted,
+    are dropped: ``intrinsic.REMOVED``)."""
+    from rlstudy.intrinsic import drop_removed
+
+    data = read_yaml(path)
+    if isinstance(data.get("intrinsic"), dict):
+        data["intrinsic"] = drop_removed(data["intrinsic"])
+    return validate(data, refuse_inert=False)
 
 
 def dump_config(cfg: RunConfig) -> str:

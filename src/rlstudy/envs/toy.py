@@ -7,6 +7,7 @@ the action, part is noise). Each keeps its state in a few numbers (``get_state``
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import gymnasium as gym
@@ -63,11 +64,14 @@ class DeepSeaEnv(gym.Env):
     ``deep_sea``): an N x N grid, the agent starts top left and falls one row per step, moving one
     column left or right (clipped at the walls). Going right costs 0.01 / N; reward 1 comes only from
     going right in the bottom-right cell, so one action sequence of N in 2^N finds it. Which action
-    means "right" is drawn per cell from the env's RNG when it is seeded, or, with ``mapping_seed``,
-    from that seed once (bsuite's ``mapping_seed``): give it to have every env of a vector env face
-    the same problem (their own seeds differ, and with them their mappings). Episodes last N steps
-    and end by termination. Observation: one-hot (N, N) float32 of (row, column), all zeros after the
-    last step; actions Discrete(2).
+    means "right" is drawn per cell once from ``mapping_seed`` (bsuite's ``mapping_seed``), whatever
+    seeds the env's resets get; without it, from the env's RNG at every seeded reset, so the envs of a
+    vector env (seeds s, s + 1, ...) would each face a problem of their own behind the same
+    observations. A run never builds it so: when its config is resolved, ``run_env_kwargs`` gives it
+    the run's seed as ``mapping_seed`` (one problem per run seed, as bsuite; the mapping env 0 of a
+    run drew before), so training and evaluation envs alike share it, unless
+    ``env.kwargs.mapping_seed`` is set (null keeps the draw per seeded reset). Episodes last N steps and end by termination. Observation:
+    one-hot (N, N) float32 of (row, column), all zeros after the last step; actions Discrete(2).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
@@ -230,6 +234,23 @@ class ControllabilityEnv(gym.Env):
 
 DEEP_SEA_SIZES = (10, 20, 30, 40)
 """Sizes also registered under their own ids, rlstudy/DeepSea<N>-v0."""
+
+
+def run_env_kwargs(env_id: str, kwargs: dict[str, Any], run_seed: int) -> dict[str, Any]:
+    """The ``env.kwargs`` of a run of seed ``run_seed``: for a toy env that takes ``mapping_seed``
+    (Deep Sea), ``kwargs`` with ``mapping_seed: run_seed`` unless they (or the id's registration) give
+    one, so every env the run builds from its config (the training vector env, evaluation, RND's
+    warm-up, video) faces one problem, drawn from the run's seed; any other env's ``kwargs`` as given."""
+    register_toy_envs()
+    spec = gym.registry.get(env_id)
+    if spec is None or not isinstance(spec.entry_point, str):
+        return kwargs
+    module, _, name = spec.entry_point.partition(":")
+    if module != __name__ or "mapping_seed" in kwargs or "mapping_seed" in spec.kwargs:
+        return kwargs
+    if "mapping_seed" not in inspect.signature(globals()[name]).parameters:
+        return kwargs
+    return {**kwargs, "mapping_seed": int(run_seed)}
 
 
 def register_toy_envs() -> None:

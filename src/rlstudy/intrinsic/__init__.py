@@ -35,6 +35,23 @@ IntrinsicSection = Annotated[
 """The ``intrinsic`` config section: one method's config, chosen by its ``name``."""
 
 
+REMOVED: dict[tuple[str, str], str] = {
+    ("curiosity", "lam"): (
+        "intrinsic.lam was removed: it multiplied the ICM loss, which the module's own Adam optimises, "
+        "and Adam ignores a constant loss weight (eq. 7's lambda weighs the policy loss, which the module "
+        "does not see); leave it out (intrinsic.lr sets how fast the module learns)"
+    ),
+}
+"""Keys a method once had, with why they went and what to use: refused in what a user writes, dropped
+from a saved run's config.yaml (``drop_removed``), where they never acted."""
+
+
+def drop_removed(data: dict[str, Any]) -> dict[str, Any]:
+    """An ``intrinsic`` mapping without the keys in ``REMOVED`` (reading a saved config)."""
+    name = str(data.get("name", "none"))
+    return {k: v for k, v in data.items() if (name, k) not in REMOVED}
+
+
 def parse_intrinsic(data: dict[str, Any] | None) -> IntrinsicMethodConfig:
     """Validate an ``intrinsic`` mapping (``{"name": "rnd", "update_proportion": 0.25}``) into its
     method's config; unknown methods, keys of another method and bad values raise ConfigError."""
@@ -54,6 +71,8 @@ def parse_intrinsic(data: dict[str, Any] | None) -> IntrinsicMethodConfig:
                 f"{key}); its keys sit directly under intrinsic (e.g. intrinsic.{own[0]}), and a file may "
                 f"carry values per method under by_intrinsic.{key}.intrinsic"
             )
+        if (name, key) in REMOVED:
+            raise ConfigError(REMOVED[(name, key)])
         if key not in fields:
             owners = [m for m, (c, _) in INTRINSIC.items() if m != name and key in c.model_fields]
             elsewhere = f"; {key!r} belongs to {' and '.join(owners)}" if owners else ""
@@ -67,6 +86,8 @@ def parse_intrinsic(data: dict[str, Any] | None) -> IntrinsicMethodConfig:
         err = e.errors()[0]
         loc = ".".join(str(p) for p in err["loc"])
         msg = str(err["msg"]).removeprefix("Value error, ")
+        if not loc:
+            raise ConfigError(msg) from None
         raise ConfigError(f"invalid config value intrinsic.{loc}: {msg} (got {err.get('input')!r})") from None
 
 

@@ -25,6 +25,7 @@ from pydantic import Field, field_validator
 from torch import nn
 
 from rlstudy.config.schema import Schedule, Strict, check_schedule
+from rlstudy.errors import ConfigError
 from rlstudy.nets.cnn import ICMCNN, Encoder, ImageEncoder, NatureCNN, ThesisCNN
 from rlstudy.nets.flat import FlatAdam
 from rlstudy.nets.heads import flat_dim, is_image_space
@@ -47,9 +48,10 @@ class IntrinsicMethodConfig(Strict):
     r_ext + coef * r_int / scale with one value head, as the thesis. False (RND's choice, Burda et al.
     2018): the normaliser's intrinsic return runs on across episodes, and on-policy learners get the
     intrinsic reward as a second reward stream whose returns ignore episode ends, discounted by
-    ``gamma``: PPO and A2C learn it with a second value head (advantage algo.adv_coef * A_ext +
-    algo.adv_coef2 * A_int, 2 and 1 by default), REINFORCE adds its Monte-Carlo return to the end of
-    the rollout. Off-policy learners bootstrap the combined reward through their one TD target (1- or
+    ``gamma``: PPO and A2C learn it with a second value head (PPO's advantage algo.adv_coef * A_ext +
+    algo.adv_coef2 * A_int, 2 and 1 by default, standardised; A2C's A_ext + adv_coef2 / adv_coef *
+    A_int, so its extrinsic weight is its no-IM twin's), REINFORCE adds its Monte-Carlo return to the
+    end of the rollout. Off-policy learners bootstrap the combined reward through their one TD target (1- or
     n-step) either way, as the extrinsic one (a termination cuts it): for them ``episodic`` only decides
     whether the normaliser's intrinsic return restarts at episode ends."""
     gamma: float = Field(0.99, ge=0.0, le=1.0)
@@ -65,6 +67,13 @@ class IntrinsicMethodConfig(Strict):
     an off-policy learner); every batch still gets its reward from the module as it is. 1 trains on
     all; more trades how fast the bonus of visited states decays for speed (an off-policy learner
     samples a batch every ``train_freq`` steps, so its module trains far more often than PPO's)."""
+    epochs: int = Field(1, ge=1)
+    """Passes of the module's update over each batch it learns from (the rewards are those of the
+    module before the first pass). RND's references train the predictor inside PPO's epoch loop:
+    4 epochs x 4 minibatches per rollout (CleanRL ``ppo_rnd_envpool.py``, OpenAI's ``ppo_agent.py``)."""
+    minibatches: int = Field(1, ge=1)
+    """Minibatches per pass: each pass shuffles the batch's valid rows (the module's own generator)
+    and takes one optimizer step per minibatch, so a batch gives ``epochs * minibatches`` steps."""
 
     @field_validator("coef")
     @classmethod
@@ -74,6 +83,57 @@ class IntrinsicMethodConfig(Strict):
         if start < 0:
             raise ValueError("coef must be >= 0")
         return v
+
+    # A key that cannot act in a combination is refused there, naming the key that acts instead
+    # (every documented key changes what is learnt or what is paid; tests/unit/test_im_keys.py).
+
+    def changed(self, key: str) -> bool:
+        """Whether ``key`` differs from this method's own default."""
+        default = type(self).model_fields[key].get_default(call_default_factory=True)
+        return bool(getattr(self, key) != default)
+
+    def inert(self, on_policy: bool) -> str | None:
+        """A one-line refusal when a key set away from its default cannot act with the rest of the
+        section and the learner's kind (on- or off-policy); None when every key can."""
+        if self.name == "none":
+            return None
+        second_head = on_policy and not self.episodic
+        if self.changed("gamma") and not self.normalize and not second_head:
+            return (
+                "intrinsic.gamma would change nothing here: it discounts the intrinsic return of the "
+                "normaliser (intrinsic.normalize=true) and of an on-policy learner's second value head "
+                "(intrinsic.episodic=false); set one of those or leave gamma out"
+            )
+        if self.changed("episodic") and not self.normalize and not on_policy:
+            return (
+                "intrinsic.episodic would change nothing here: an off-policy learner's TD target is cut "
+                "by terminations either way, and episodic only restarts the normaliser's return "
+                "(intrinsic.normalize=true); leave episodic out or set normalize=true"
+            )
+        return None
+
+    def inert_on(self, obs_space: gym.Space, action_space: gym.Space) -> str | None:
+        """As ``inert``, for keys that act only on some observation or action spaces."""
+        return None
+
+    def _space_key(
+        self, obs_space: gym.Space, pixels_only: tuple[str, ...], vectors_only: tuple[str, ...]
+    ) -> str | None:
+        """The refusal for a key set that the observation kind does not use."""
+        image = is_image_space(obs_space)
+        for key in pixels_only if not image else ():
+            if self.changed(key):
+                return (
+                    f"intrinsic.{key} applies to pixel observations only; on {obs_space} the module's "
+                    "networks are MLPs (intrinsic.hidden, intrinsic.feature_dim): leave it out"
+                )
+        for key in vectors_only if image else ():
+            if self.changed(key):
+                return (
+                    f"intrinsic.{key} applies to vector observations only; on pixels the module's "
+                    "convolutions are set by intrinsic.cnn: leave it out"
+                )
+        return None
 
 
 class NoIntrinsicConfig(IntrinsicMethodConfig):
@@ -220,6 +280,9 @@ class IntrinsicReward(ABC):
         if not isinstance(action_space, gym.spaces.Discrete | gym.spaces.Box):
             raise TypeError(f"intrinsic rewards need Discrete or Box actions, got {action_space}")
         assert obs_space.shape is not None
+        refusal = cfg.inert_on(obs_space, action_space)
+        if refusal is not None:
+            raise ConfigError(refusal)
         self.cfg = cfg
         self.obs_space = obs_space
         self.action_space = action_space
@@ -255,7 +318,8 @@ class IntrinsicReward(ABC):
         return r.reshape(lead)
 
     def update(self, batch: IMBatch) -> dict[str, float]:
-        """One optimizer step on the batch's valid transitions; returns named loss terms as floats."""
+        """``epochs * minibatches`` optimizer steps (one by default) on the batch's valid transitions;
+        returns named loss terms as floats."""
         flat, _ = batch.flatten(self.obs_rank)
         if flat.valid is not None:
             flat = flat.select(flat.valid)
@@ -263,13 +327,17 @@ class IntrinsicReward(ABC):
             return {}
         for m in self.modules().values():
             m.train()
-        terms = self._update(flat)
+        self._learning_begins(flat)
+        one = self.cfg.epochs * self.cfg.minibatches == 1
+        terms = self._update(flat) if one else self._minibatch_updates(flat)
         return {k: float(v) for k, v in terms.items()}
 
     def reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, float]]:
         """``reward(batch)`` and then ``update(batch)`` in one call: the rewards are those of the module
         before it learns from the batch. Methods whose update needs the features the reward is made
-        of compute them once (``_reward_and_update``), which is what the trainer calls."""
+        of compute them once (``_reward_and_update``), which is what the trainer calls. With
+        ``epochs * minibatches`` > 1 the rewards come first (no gradient), then the passes over
+        shuffled minibatches (``_minibatch_updates``); the loss terms returned are their means."""
         flat, lead = batch.flatten(self.obs_rank)
         learn = flat if flat.valid is None else flat.select(flat.valid)
         r = torch.zeros(flat.obs.shape[0], device=self.device)
@@ -277,12 +345,34 @@ class IntrinsicReward(ABC):
             return r.reshape(lead), {}
         for m in self.modules().values():
             m.train()
-        r_valid, terms = self._reward_and_update(learn)
+        if self.cfg.epochs * self.cfg.minibatches == 1:
+            r_valid, terms = self._reward_and_update(learn)
+        else:
+            with torch.no_grad():
+                r_valid = self._reward(learn)
+            self._learning_begins(learn)
+            terms = self._minibatch_updates(learn)
         if flat.valid is None:
             r = r_valid.detach().float()
         else:
             r[flat.valid] = r_valid.detach().float()
         return r.reshape(lead), {k: float(v) for k, v in terms.items()}
+
+    def _minibatch_updates(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
+        """``epochs`` passes over a flat batch of valid rows, each a fresh permutation (the module's
+        generator) split into ``minibatches`` nearly equal parts, one ``_update`` per part; the mean
+        of each loss term over the steps."""
+        b = batch.obs.shape[0]
+        parts = min(self.cfg.minibatches, b)
+        sums: dict[str, float] = {}
+        steps = 0
+        for _ in range(self.cfg.epochs):
+            order = torch.randperm(b, generator=self.generator, device=self.device)
+            for rows in order.tensor_split(parts):
+                for k, v in self._update(batch.select(rows)).items():
+                    sums[k] = sums.get(k, 0.0) + float(v)
+                steps += 1
+        return {k: v / steps for k, v in sums.items()}
 
     def warmup_steps(self) -> int:
         """Random-agent steps whose raw observations ``init_stats`` should see before training (0:
@@ -342,20 +432,32 @@ class IntrinsicReward(ABC):
 
     def _reward_and_update(self, batch: IMBatch) -> tuple[torch.Tensor, dict[str, torch.Tensor | float]]:
         """(B,) rewards of a flat batch of valid transitions, then one update on it. Override to
-        share the forward passes of the two (invalid rows never reach either)."""
+        share the forward passes of the two (invalid rows never reach either; a method with running
+        statistics keeps ``_learning_begins`` and so does not override it)."""
         with torch.no_grad():
             r = self._reward(batch)
+        self._learning_begins(batch)
         return r, self._update(batch)
+
+    def _learning_begins(self, batch: IMBatch) -> None:
+        """Called once for each flat batch of valid rows the module learns from, after the batch's
+        rewards and before its update steps (RND advances its observation statistics here, once per
+        batch whatever ``epochs``)."""
+        return None
 
     # --- shared helpers ---------------------------------------------------------------------------
 
     def action_features(self, actions: torch.Tensor) -> torch.Tensor:
         """(B,) Discrete actions -> one-hot (B, n); (B, *act) Box actions -> (B, A) rescaled to [-1, 1]
-        when the bounds are finite."""
+        when the bounds are finite. A stored Box action is the learner's sample, which may lie outside
+        the box (a Gaussian policy's); the env executed it clipped to the bounds (``Algorithm.env_actions``),
+        so the features are clipped to [-1, 1] too: the module sees the action the env executed."""
         if self.discrete:
             return nn.functional.one_hot(actions.long().reshape(-1), self.action_dim).float()
         a = actions.reshape(actions.shape[0], -1).float()
-        return (a - self._act_center) / self._act_scale
+        if not self.bounded_actions:
+            return a
+        return ((a - self._act_center) / self._act_scale).clamp(-1.0, 1.0)
 
     def step(self, loss: torch.Tensor, optimizer: torch.optim.Optimizer, params: list[nn.Parameter]) -> None:
         """zero_grad, backward, optional global-norm clip, step."""

@@ -5,9 +5,17 @@
     inverse g      a_hat = g(phi(s), phi(s'))           logits (Discrete) or the action (Box, in [-1, 1])
     forward f      phi_hat(s') = f(phi(s), a)
     L_inverse      cross-entropy of g's logits (one log-softmax, inside the loss); MSE for Box actions
-    L_forward      1/2 ||f(phi(s), a) - phi(s')||^2            (eq. 5)
-    loss           lambda * ((1 - beta) * L_inverse + beta * L_forward)   (eq. 7, without the policy term)
-    reward         r_int = eta / 2 * ||f(phi(s), a) - phi(s')||^2         (eq. 6: eta multiplies)
+    e(s, a, s')    288 * mean_k (f(phi(s), a) - phi(s'))_k^2   the squared forward error, as the
+                   authors' code writes it (a mean over features times 288, their encoder's width),
+                   so the weights below mean the same whatever phi's width (64 on vectors, 288 for
+                   ``icm``, 512 for ``nature``)
+    L_forward      1/2 e                                          (eq. 5)
+    loss           (1 - beta) * L_inverse + beta * L_forward      (eq. 7 without its policy term)
+    reward         r_int = eta / 2 * e                            (eq. 6: eta multiplies)
+
+Eq. 7's lambda weighs the policy-gradient loss against the ICM loss; here the module has its own
+Adam, which ignores a constant weight on its loss, so there is no lambda (the removed key is refused
+with that reason).
 
 ``encoder_loss`` says what trains phi. ``both`` (the default): eq. 7 minimised over every parameter,
 phi included, as the authors' code (no gradient stop in its forward loss), so phi is also pulled
@@ -41,16 +49,22 @@ from rlstudy.intrinsic.base import (
 )
 from rlstudy.nets.mlp import mlp
 
+FORWARD_WIDTH = 288.0
+"""The feature count the ICM authors' forward loss multiplies its mean by (their encoder's width)."""
+
 
 class CuriosityConfig(IntrinsicMethodConfig):
     name: Literal["curiosity"] = "curiosity"
     """Curiosity (ICM, Pathak et al. 2017)."""
     beta: float = Field(0.2, ge=0.0, le=1.0)
-    """Weight of the forward loss against the inverse loss: (1 - beta) L_inverse + beta L_forward."""
-    lam: float = Field(0.1, gt=0.0)
-    """lambda, the weight of the ICM loss (with its own optimizer it scales the step, as in eq. 7)."""
+    """Weight of the forward loss against the inverse loss: (1 - beta) L_inverse + beta L_forward
+    (eq. 7). With ``encoder_loss: both`` it weighs the encoder's two gradients; with ``inverse`` the
+    two losses train disjoint parameters, where Adam ignores a constant weight, so a beta other than
+    the default is refused there unless ``max_grad_norm`` (one clip over all of them) is set."""
     eta: float = Field(1.0, gt=0.0)
-    """Reward scale: r_int = eta / 2 * squared forward error in feature space."""
+    """Reward scale: r_int = eta / 2 * squared forward error in feature space (eq. 6). Under
+    ``normalize: true`` the normaliser divides it out, so an eta other than 1 is refused there: size
+    the bonus with ``coef``."""
     feature_dim: int = Field(64, ge=1)
     """Width of phi's features on vector observations (pixels: the CNN's width)."""
     hidden: list[int] = Field(default_factory=lambda: [128])
@@ -64,6 +78,25 @@ class CuriosityConfig(IntrinsicMethodConfig):
     cnn: PixelEncoder = "nature"
     """Encoder on pixels: ``nature`` (the Nature DQN CNN, 512 features), ``thesis`` (its thesis
     variant, 128) or ``icm`` (the ICM paper's four 32x3x3/2 ELU convolutions on 42x42 frames, 288)."""
+
+    def inert(self, on_policy: bool) -> str | None:
+        if self.changed("eta") and self.normalize:
+            return (
+                "intrinsic.eta is cancelled by intrinsic.normalize=true (the reward is divided by the std "
+                "of its own return, so a constant scale does nothing): size the bonus with intrinsic.coef, "
+                "or set intrinsic.normalize=false to pay eta / 2 * error"
+            )
+        if self.changed("beta") and self.encoder_loss == "inverse" and self.max_grad_norm is None:
+            return (
+                "intrinsic.beta does nothing with intrinsic.encoder_loss=inverse and no max_grad_norm: the "
+                "inverse and forward losses then train disjoint parameters and Adam ignores a constant "
+                "weight on each; set encoder_loss=both (beta weighs the encoder's two gradients) or leave "
+                "beta out"
+            )
+        return super().inert(on_policy)
+
+    def inert_on(self, obs_space: gym.Space, action_space: gym.Space) -> str | None:
+        return self._space_key(obs_space, pixels_only=("cnn",), vectors_only=("feature_dim",))
 
 
 class Curiosity(IntrinsicReward):
@@ -97,9 +130,9 @@ class Curiosity(IntrinsicReward):
         return {"icm": self.opt}
 
     def _forward_error(self, phi: torch.Tensor, a: torch.Tensor, phi_next: torch.Tensor) -> torch.Tensor:
-        """||f(phi(s), a) - phi(s')||^2 per transition, (B,)."""
+        """e = FORWARD_WIDTH * mean_k (f(phi(s), a) - phi(s'))_k^2 per transition, (B,)."""
         pred = self.forward_model(torch.cat([phi, a], dim=-1))
-        return (pred - phi_next).pow(2).sum(-1)
+        return FORWARD_WIDTH * (pred - phi_next).pow(2).mean(-1)
 
     def _reward(self, batch: IMBatch) -> torch.Tensor:
         phi, phi_next = batch.encode_pair(self.encoder)
@@ -131,7 +164,7 @@ class Curiosity(IntrinsicReward):
         if cfg.encoder_loss == "inverse":
             phi, phi_next = phi.detach(), phi_next.detach()
         forward_loss = 0.5 * self._forward_error(phi, a, phi_next).mean()
-        loss = cfg.lam * ((1.0 - cfg.beta) * inverse_loss + cfg.beta * forward_loss)
+        loss = (1.0 - cfg.beta) * inverse_loss + cfg.beta * forward_loss
         self.step(loss, self.opt, list(self.nets.parameters()))
         return {
             "loss_icm": loss.detach(),

@@ -4,10 +4,22 @@
                 on stacked frames only the newest frame (appendix A.4); statistics initialised from a
                 random agent's observations (``init_stats``) and updated on every batch learnt from
     target f    a fixed, randomly initialised network x -> R^k (never trained)
-    predictor   f_hat, trained by MSE to f on a random fraction ``update_proportion`` of each batch
-                (appendix A.5's 0.25; the rows are drawn from the module's own generator, and only
-                they pass through the networks for the update)
+    predictor   f_hat, trained by MSE to f on a random fraction ``update_proportion`` of each
+                minibatch (appendix A.5's 0.25; the rows are drawn from the module's own generator,
+                and only they pass through the networks for the update)
     reward      r_int = ||f_hat(x) - f(x)||^2 / k          (the mean squared error over features)
+
+Networks as the references (the paper's appendix A.4, CleanRL's ``ppo_rnd_envpool.py``): on pixels the
+Nature CNN's convolutions with LeakyReLU, the target one dense layer to k, the predictor two ReLU dense
+layers of 512 then k; on vectors ReLU MLPs (the predictor one hidden layer deeper); every layer of both
+orthogonally initialised with gain sqrt 2 and zero bias. Training as the references: with an on-policy
+learner the predictor takes ``epochs`` x ``minibatches`` = 4 x 4 steps per rollout (the built-in
+defaults of PPO, A2C and REINFORCE), each on ``update_proportion`` of a quarter of the rollout, so it
+sees about ``epochs * update_proportion`` = 1 row per collected step, as CleanRL's 4 x 4 x 0.25 does.
+Off-policy the module learns from each sampled batch once (1 x 1; DQN on Atari every 4th batch:
+32 x 0.25 / (4 x 4) = 0.5 rows per env step). The observation statistics advance once per batch
+learnt from (before its steps), and their warm-up is ``init_steps`` = 50 x 128 random steps per env,
+as CleanRL's.
 
 The reward is computed from the raw next observation (before the learner's observation normaliser),
 since RND normalises it itself.
@@ -15,6 +27,7 @@ since RND normalises it itself.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -33,7 +46,7 @@ from rlstudy.intrinsic.base import (
     seeded,
 )
 from rlstudy.nets.heads import is_image_space
-from rlstudy.nets.mlp import mlp
+from rlstudy.nets.mlp import init_layer, mlp
 
 
 class RNDConfig(IntrinsicMethodConfig):
@@ -45,8 +58,9 @@ class RNDConfig(IntrinsicMethodConfig):
     """Adam learning rate of the predictor (the paper's 1e-4)."""
     update_proportion: float = Field(0.25, gt=0.0, le=1.0)
     """Fraction of each batch the predictor trains on (appendix A.5: 0.25)."""
-    init_steps: int = Field(1000, ge=0)
-    """Random-agent steps whose observations initialise the normaliser before training (per env)."""
+    init_steps: int = Field(6400, ge=0)
+    """Random-agent steps whose observations initialise the normaliser before training (per env;
+    CleanRL's 50 iterations x 128 steps)."""
     obs_clip: float = Field(5.0, gt=0.0)
     """Clip of the normalised observation."""
     feature_dim: int = Field(512, ge=1)
@@ -54,9 +68,26 @@ class RNDConfig(IntrinsicMethodConfig):
     hidden: list[int] = Field(default_factory=lambda: [256, 256])
     """Hidden widths of the MLPs on vector observations (pixels: a CNN trunk, ``cnn``)."""
     cnn: PixelEncoder = "nature"
-    """Convolutions of the target and the predictor on pixels: the Nature DQN CNN's (as the paper's
-    networks; ``thesis`` has the same ones) or the ICM paper's four small ones on 42x42 frames (``icm``,
-    about a fifth of the cost)."""
+    """Convolutions of the target and the predictor on pixels (with LeakyReLU): the Nature DQN CNN's
+    (as the paper's networks; ``thesis`` has the same ones) or the ICM paper's four small ones on
+    42x42 frames (``icm``, about a fifth of the cost)."""
+
+    def inert_on(self, obs_space: gym.Space, action_space: gym.Space) -> str | None:
+        return self._space_key(obs_space, pixels_only=("cnn",), vectors_only=("hidden",))
+
+
+def leaky_convs(convs: nn.Sequential) -> nn.Sequential:
+    """The convolutions ``convs`` with every activation replaced by LeakyReLU (slope 0.01, as the
+    references' ``nn.LeakyReLU()``)."""
+    return nn.Sequential(*(nn.LeakyReLU() if isinstance(m, nn.ReLU | nn.ELU) else m for m in convs))
+
+
+def orthogonal_(net: nn.Module, gain: float = math.sqrt(2)) -> nn.Module:
+    """Orthogonal weights with ``gain`` and zero biases for every Linear and Conv2d layer of ``net``."""
+    for m in net.modules():
+        if isinstance(m, nn.Linear | nn.Conv2d):
+            init_layer(m, gain)
+    return net
 
 
 class RND(IntrinsicReward):
@@ -84,7 +115,8 @@ class RND(IntrinsicReward):
                 # Normalised floats in, so only the CNN's convolutions are reused (its forward scales
                 # uint8 by 1/255); the predictor gets two more dense layers (appendix A.4).
                 cnn = PIXEL_ENCODERS[cfg.cnn]
-                t_convs, p_convs = cnn(1, obs_space.shape[-1]).convs, cnn(1, obs_space.shape[-1]).convs
+                t_convs = leaky_convs(cnn(1, obs_space.shape[-1]).convs)
+                p_convs = leaky_convs(cnn(1, obs_space.shape[-1]).convs)
                 with torch.no_grad():
                     flat = t_convs(torch.zeros(1, *shape)).shape[1]
                 self.target = nn.Sequential(t_convs, nn.Linear(flat, k))
@@ -93,6 +125,8 @@ class RND(IntrinsicReward):
                 pred_hidden = [*cfg.hidden, cfg.hidden[-1]] if cfg.hidden else []
                 self.target = mlp(shape[0], cfg.hidden, k, "relu")
                 self.predictor = mlp(shape[0], pred_hidden, k, "relu")
+            orthogonal_(self.target)
+            orthogonal_(self.predictor)
         self.target.to(self.device).requires_grad_(False)
         self.predictor.to(self.device)
         self.opt = self.adam(self.predictor)
@@ -134,10 +168,11 @@ class RND(IntrinsicReward):
     def _reward(self, batch: IMBatch) -> torch.Tensor:
         return self._error(self._normalise(self._frames(batch.raw_next_obs_or_next_obs)))
 
+    def _learning_begins(self, batch: IMBatch) -> None:
+        self.rms.update(self._frames(batch.raw_next_obs_or_next_obs))
+
     def _update(self, batch: IMBatch) -> dict[str, torch.Tensor | float]:
-        frames = self._frames(batch.raw_next_obs_or_next_obs)
-        self.rms.update(frames)
-        x = self._normalise(frames)
+        x = self._normalise(self._frames(batch.raw_next_obs_or_next_obs))
         b = x.shape[0]
         keep = torch.rand(b, generator=self.generator, device=self.device) < self.cfg.update_proportion
         # Only the kept rows go through the networks: the others would add nothing to the gradient

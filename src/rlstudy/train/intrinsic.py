@@ -158,15 +158,18 @@ class IntrinsicStage:
         x = self._stacked()
         return IMBatch(**{k: x[k] for k in QUEUED}), cast(torch.Tensor, x["done"])  # type: ignore[arg-type]
 
-    def flush(self) -> torch.Tensor | None:
+    def flush(self, advance_norm: bool = True) -> torch.Tensor | None:
         """Intrinsic reward (T, N) of the queued steps, for logging and the normaliser only (the
-        learner gets the reward computed again when a transition is sampled); the normaliser is
-        advanced along time over them and the queue emptied. None when nothing is queued."""
+        learner gets the reward computed again when a transition is sampled); with ``advance_norm``
+        the normaliser is advanced along time over them (the trainer says no before
+        ``learning_starts``: an untrained module's rewards, which no batch is paid, would otherwise
+        weigh on its count-weighted moments long after learning begins); the queue is emptied. None
+        when nothing is queued."""
         if not self.queue:
             return None
         block, done = self._block()
         r_int = self.module.reward(block)
-        if self.norm is not None:
+        if self.norm is not None and advance_norm:
             assert block.valid is not None
             self.norm.update(r_int, done, block.valid)
         self.queue.clear()

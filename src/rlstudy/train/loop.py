@@ -444,9 +444,12 @@ class Trainer:
             self.action_counts += torch.bincount(acts.long(), minlength=self.action_counts.numel())
         # train_freq counts steps over all envs: N envs may cross several boundaries in one vector step
         crossed = progress.global_step // cfg.train_freq - before // cfg.train_freq
+        learns = progress.global_step > cfg.learning_starts
         if crossed and self.im is not None:  # the steps since the last boundary, rewarded in one pass
-            self.write_pending(self.im.flush())
-        if crossed and progress.global_step > cfg.learning_starts:
+            # before learning starts the rewards are logged only: the normaliser's scale is first
+            # advanced by the block whose boundary trains (as an on-policy run's first rollout)
+            self.write_pending(self.im.flush(advance_norm=learns))
+        if crossed and learns:
             n_updates = crossed * cfg.gradient_steps
             sums: dict[str, float] = {}
             counts: dict[str, int] = {}  # the IM module's terms come only from batches it trained on
