@@ -22,14 +22,13 @@ how to reproduce: run this file with ``-s``, which prints them):
                             intrinsic return rose from 4 to 52 over the run), so the bonus tracked
                             that growth rather than novelty.
   plain DQN                 none / none / none          passes
-  PPO + RND, size 12        127,288 / none / 1,136      (then collects it 553 and 1,462 times)
-  plain PPO, size 12        none / none / none          PPO + RND beats it: passes
-  size 10                   PPO + RND 2,632 / 1,488 / 17,856; plain PPO 6,328 / 1,840 / none
-  size 14                   neither within 200,000 steps (seed 0; PPO + RND also with 1 env);
-                            PPO + RND with one action mapping for all envs and 4 epochs: 25,072
-                            (BENCHMARKS.md, Deep Sea; not 16 with any setting tried)
-Deep Sea draws its action mapping per env seed, so PPO's 8 envs are 8 different problems behind one
-observation: one policy collects the reward in at most about 1 of 8 episodes there.
+  PPO + RND, size 20        172,360 / none / 67,864     (RND trained 4 x 4 per rollout as its
+                            references, one Deep Sea mapping per run; benchmarks/learn_deepsea.py)
+  plain PPO, size 20        not found: plain PPO found none of size 10 on seed 0 (BENCHMARKS.md)
+  Before issue 23 (RND's predictor one step per rollout, 8 envs facing 8 mappings): PPO + RND
+  127,288 / none / 1,136 at size 12 and nothing at 14.
+Each run faces one Deep Sea action mapping, drawn from its seed (``envs/toy.py``, ``run_env_kwargs``);
+before, PPO's 8 envs were 8 different problems behind one observation.
 """
 
 from __future__ import annotations
@@ -70,7 +69,7 @@ DQN_IM = {"rnd": ["intrinsic.coef=10"], "curiosity": ["intrinsic.coef=10"]}
 the 0.01 / N cost of each right move once the visited states' bonus has decayed)."""
 
 PPO_DEEPSEA: list[str] = []
-PPO_SIZE = 12
+PPO_SIZE = 20
 """The Deep Sea size of the PPO check: the largest PPO + RND solved (2 of 3 seeds) within 200,000
 steps here, with PPO's classic defaults (8 envs, 256 steps, 10 epochs) and RND's."""
 

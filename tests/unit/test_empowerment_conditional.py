@@ -19,12 +19,7 @@ DISCRETE = gym.spaces.Discrete(4)
 BOX = gym.spaces.Box(-2.0, 2.0, shape=(2,), dtype=np.float32)
 
 
-@pytest.fixture(autouse=True)
-def _threads():
-    prev = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(prev)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def empowerment(obs_space: gym.Space, act_space: gym.Space, seed: int = 0, **kw) -> Empowerment:

@@ -38,12 +38,7 @@ BOX = gym.spaces.Box(-2.0, 2.0, shape=(2,), dtype=np.float32)
 T, N = 8, 2
 
 
-@pytest.fixture(autouse=True)
-def _threads():
-    prev = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(prev)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def rollouts(obs_space: gym.Space, act_space: gym.Space, streams: int, gamma2: float) -> list[Rollout]:

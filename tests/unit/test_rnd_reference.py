@@ -19,12 +19,7 @@ PIX = gym.spaces.Box(0, 255, shape=(4, 84, 84), dtype=np.uint8)
 VEC = gym.spaces.Box(-10.0, 10.0, shape=(6,), dtype=np.float32)
 
 
-@pytest.fixture(autouse=True)
-def _threads():
-    prev = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(prev)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_on_policy_defaults_match_the_references_schedule() -> None:

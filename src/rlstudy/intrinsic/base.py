@@ -112,6 +112,19 @@ class IntrinsicMethodConfig(Strict):
             )
         return None
 
+    def scale_cancelled(self, key: str) -> bool:
+        """Whether ``key``, a constant scale of the method's reward, is set while ``normalize`` divides
+        the reward by the std of its own return (which cancels any constant scale)."""
+        return self.normalize and self.changed(key)
+
+    @staticmethod
+    def scale_refusal(key: str, pays: str) -> str:
+        return (
+            f"intrinsic.{key} is cancelled by intrinsic.normalize=true (the reward is divided by the std "
+            "of its own return, so a constant scale does nothing): size the bonus with intrinsic.coef, "
+            f"or set intrinsic.normalize=false to pay {pays}"
+        )
+
     def inert_on(self, obs_space: gym.Space, action_space: gym.Space) -> str | None:
         """As ``inert``, for keys that act only on some observation or action spaces."""
         return None

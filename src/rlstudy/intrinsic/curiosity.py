@@ -80,12 +80,8 @@ class CuriosityConfig(IntrinsicMethodConfig):
     variant, 128) or ``icm`` (the ICM paper's four 32x3x3/2 ELU convolutions on 42x42 frames, 288)."""
 
     def inert(self, on_policy: bool) -> str | None:
-        if self.changed("eta") and self.normalize:
-            return (
-                "intrinsic.eta is cancelled by intrinsic.normalize=true (the reward is divided by the std "
-                "of its own return, so a constant scale does nothing): size the bonus with intrinsic.coef, "
-                "or set intrinsic.normalize=false to pay eta / 2 * error"
-            )
+        if self.scale_cancelled("eta"):
+            return self.scale_refusal("eta", "eta / 2 * error")
         if self.changed("beta") and self.encoder_loss == "inverse" and self.max_grad_norm is None:
             return (
                 "intrinsic.beta does nothing with intrinsic.encoder_loss=inverse and no max_grad_norm: the "

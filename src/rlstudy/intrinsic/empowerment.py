@@ -123,12 +123,8 @@ class EmpowermentConfig(IntrinsicMethodConfig):
     variant, 128) or ``icm`` (the ICM paper's four 32x3x3/2 ELU convolutions on 42x42 frames, 288)."""
 
     def inert(self, on_policy: bool) -> str | None:
-        if self.changed("weight") and self.normalize:
-            return (
-                "intrinsic.weight is cancelled by intrinsic.normalize=true (the reward is divided by the std "
-                "of its own return, so a constant scale does nothing): size the bonus with intrinsic.coef, "
-                "or set intrinsic.normalize=false to pay weight * empowerment"
-            )
+        if self.scale_cancelled("weight"):
+            return self.scale_refusal("weight", "weight * empowerment")
         if self.changed("softplus_beta") and self.bound == "dv":
             return "intrinsic.softplus_beta shapes the js bound only; with intrinsic.bound=dv leave it out"
         return super().inert(on_policy)
@@ -256,15 +252,9 @@ class Empowerment(IntrinsicReward):
             w = torch.softmax(self.source(z), dim=-1)
             a = self.eye.expand(b, -1, -1)
             return a, w, (w[:, :, None] * w[:, None, :]).reshape(b, -1)
-        k, a_dim = self.cfg.action_samples, self.action_dim
+        k = self.cfg.action_samples
         mean, log_std = self.source(z).chunk(2, dim=-1)
-        log_std = log_std.clamp(-5.0, 2.0)
-        if fresh:
-            eps = torch.randn(b, k, a_dim, generator=self.generator, device=self.device)
-        else:
-            eps = self.eval_eps.expand(b, -1, -1)
-        u = mean[:, None] + log_std.exp()[:, None] * eps
-        a = torch.tanh(u) if self.bounded_actions else u
+        a = self._gaussian_samples(mean, log_std.clamp(-5.0, 2.0), fresh)
         w_joint = torch.full((b, k), 1.0 / k, device=self.device)
         off = 1.0 - torch.eye(k, device=self.device)
         w_marg = (off / off.sum()).reshape(1, -1).expand(b, -1)
@@ -319,14 +309,20 @@ class Empowerment(IntrinsicReward):
         p, log_std = self._behaviour_params(z)
         if self.discrete:
             return self.eye.expand(b, -1, -1), p
-        k, a_dim = self.cfg.action_samples, self.action_dim
+        k = self.cfg.action_samples
+        return self._gaussian_samples(p, log_std, fresh), torch.full((b, k), -math.log(k), device=self.device)
+
+    def _gaussian_samples(self, mean: torch.Tensor, log_std: torch.Tensor, fresh: bool) -> torch.Tensor:
+        """``action_samples`` = K action features (B, K, A) of a diagonal Gaussian (mean, log_std (B, A)),
+        squashed by tanh for bounded Box actions; new noise from the module's generator when ``fresh``
+        (training), else the fixed ``eval_eps`` (estimates and rewards, functions of the state alone)."""
+        b, k = mean.shape[0], self.cfg.action_samples
         if fresh:
-            eps = torch.randn(b, k, a_dim, generator=self.generator, device=self.device)
+            eps = torch.randn(b, k, self.action_dim, generator=self.generator, device=self.device)
         else:
             eps = self.eval_eps.expand(b, -1, -1)
-        u = p[:, None] + log_std.exp()[:, None] * eps
-        a = torch.tanh(u) if self.bounded_actions else u
-        return a, torch.full((b, k), -math.log(k), device=self.device)
+        u = mean[:, None] + log_std.exp()[:, None] * eps
+        return torch.tanh(u) if self.bounded_actions else u
 
     def _pointwise(self, z: torch.Tensor, actions: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
         """The pointwise bound of real transitions (B,): g(z, a, z') - log sum_a' b(a' | z) exp g(z, a', z'),
