@@ -377,13 +377,13 @@ class IntrinsicReward(ABC):
         of each loss term over the steps."""
         b = batch.obs.shape[0]
         parts = min(self.cfg.minibatches, b)
-        sums: dict[str, float] = {}
+        sums: dict[str, torch.Tensor | float] = {}  # tensors stay on the device: no sync per step
         steps = 0
         for _ in range(self.cfg.epochs):
             order = torch.randperm(b, generator=self.generator, device=self.device)
             for rows in order.tensor_split(parts):
                 for k, v in self._update(batch.select(rows)).items():
-                    sums[k] = sums.get(k, 0.0) + float(v)
+                    sums[k] = sums.get(k, 0.0) + v
                 steps += 1
         return {k: v / steps for k, v in sums.items()}
 
