@@ -31,7 +31,8 @@ def evaluate(
 
 def run_study(study_file: str | Path | dict[str, Any], **kwargs: Any) -> dict[str, Any]:
     """Train every cell of a study file that is not done yet (``rlstudy study``); keyword arguments:
-    out, backend ("local" or "ray"), workers, ray_address, scale, dry_run, retries, log."""
+    out, backend ("local" or "ray"), workers, ray_address, scale, dry_run, retries, log, rerun_changed,
+    grow."""
     from rlstudy.study.runner import run_study as _run_study
 
     return _run_study(study_file, **kwargs)

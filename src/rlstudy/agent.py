@@ -214,13 +214,24 @@ class Agent:
         t = obs_tensor(obs, self.device)
         return t if self.obs_norm is None else self.obs_norm(t, update=False)  # frozen statistics
 
-    def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        """Actions for one observation or a batch of them (numpy in, numpy out, as the env takes them)."""
+    def _eval_epsilon(self, epsilon: float | None) -> float:
+        """The evaluation epsilon of sampled acting: ``epsilon``, else the config's ``train.eval_epsilon``."""
+        value = self.config.train.eval_epsilon if epsilon is None else float(epsilon)
+        if not 0.0 <= value <= 1.0:
+            raise RLStudyError(f"the evaluation epsilon must lie in [0, 1], got {value:g}")
+        return value
+
+    def predict(
+        self, obs: np.ndarray, deterministic: bool = True, epsilon: float | None = None
+    ) -> np.ndarray:
+        """Actions for one observation or a batch of them (numpy in, numpy out, as the env takes them).
+        Sampled actions of an epsilon-greedy learner use the evaluation rate ``epsilon`` (default
+        ``train.eval_epsilon``), not the training epsilon."""
         obs = np.asarray(obs)
         single_shape = tuple(self.envs.single_observation_space.shape or ())
         single = obs.shape == single_shape
         batch = obs[None] if single else obs
-        with self.algo.outside_training():
+        with self.algo.outside_training(), self.algo.evaluating(self._eval_epsilon(epsilon)):
             actions, _ = self.algo.act(self._prepare(batch), deterministic=deterministic)
         out = self.algo.env_actions(actions)
         return out[0] if single else out
@@ -232,14 +243,19 @@ class Agent:
         seed: int | None = None,
         save: bool = False,
         progress: bool = False,
+        epsilon: float | None = None,
     ) -> dict[str, Any]:
         """Play ``episodes`` full episodes on a separate env with raw rewards; returns a JSON-able dict:
         mean/std/min/max_return, mean_length, episodes, returns, lengths, action_counts (every
         discrete action), action_names, action_entropy (nats), distinct_states or rooms_visited
         (``analysis/coverage.py``), episode_action_counts, episode_envs, global_step, deterministic,
-        seed. ``save`` also writes RUN_DIR/eval/eval_step<N>.json and .csv; ``progress`` shows a bar."""
+        seed. Sampled actions (``deterministic=False``) of an epsilon-greedy learner use the fixed
+        rate ``epsilon`` (default ``train.eval_epsilon``), then recorded as eval_epsilon (absent for
+        greedy evaluation and for learners without an epsilon). ``save`` also writes
+        RUN_DIR/eval/eval_step<N>.json and .csv; ``progress`` shows a bar."""
         if episodes < 1:
             raise RLStudyError(f"episodes must be at least 1, got {episodes}")
+        rate = self._eval_epsilon(epsilon)
         n = min(self.config.train.eval_envs, episodes)
         if self._eval_envs is None or self._eval_envs.num_envs != n:
             if self._eval_envs is not None:
@@ -255,6 +271,7 @@ class Agent:
         with (
             isolated_rng(seed),
             self.algo.outside_training(),
+            self.algo.evaluating(rate) as used,
             progress_bar(episodes, "evaluating", progress) as advance,
         ):
             result = run_episodes(
@@ -270,6 +287,8 @@ class Agent:
         result.action_names = action_names(envs, self.config.env.id, self.config.env.atari.full_action_space)
         out = result.as_dict()
         out.update({"global_step": self.global_step, "deterministic": deterministic, "seed": seed})
+        if not deterministic and used is not None:
+            out["eval_epsilon"] = used
         if save:
             write_eval(self.run_dir, out)
         return out
@@ -283,24 +302,29 @@ class Agent:
         fps: float | None = None,
         progress: bool = False,
         log: Callable[[str], None] | None = None,
+        epsilon: float | None = None,
     ) -> dict[str, Any]:
         """Play ``episodes`` episodes on a rendering evaluation env and write one MP4 (default
         RUN_DIR/videos/step<N>.mp4; one frame per reset and per step, real-time ``fps`` by default).
-        The default seed is ``evaluate``'s, used as evaluation env 0 uses it. Returns path, frames,
-        fps, episodes, returns, lengths, global_step, deterministic, seed; ``log`` gets one line per
-        episode with its return."""
+        The default seed is ``evaluate``'s, used as evaluation env 0 uses it; sampled actions use
+        ``evaluate``'s epsilon. Returns path, frames, fps, episodes, returns, lengths, global_step,
+        deterministic, seed (and eval_epsilon as ``evaluate``); ``log`` gets one line per episode
+        with its return."""
         if path is None:
             path = self.run_dir / "videos" / f"step{self.global_step}.mp4"
         if seed is None:
             seed = eval_seed(self.config.train.seed, 0)
+        rate = self._eval_epsilon(epsilon)
 
         def policy(obs: np.ndarray) -> np.ndarray:
-            return self.predict(obs, deterministic=deterministic)
+            return self.predict(obs, deterministic=deterministic, epsilon=rate)
 
-        with isolated_rng(seed), self.algo.outside_training():
+        with isolated_rng(seed), self.algo.outside_training(), self.algo.evaluating(rate) as used:
             result = record_episodes(self.config.env, policy, Path(path), episodes, seed, fps, progress, log)
         out = result.as_dict()
         out.update({"global_step": self.global_step, "deterministic": deterministic, "seed": seed})
+        if not deterministic and used is not None:
+            out["eval_epsilon"] = used
         return out
 
     # --- state ---------------------------------------------------------------------------------

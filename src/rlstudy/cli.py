@@ -115,6 +115,16 @@ def _study_parsers(sub: Any) -> None:
     s.add_argument("--scale", type=float, help="multiply every budget (and the evaluation interval) by F")
     s.add_argument("--dry-run", action="store_true", help="print each cell and its budget; write nothing")
     s.add_argument("--retries", type=int, default=2, help="restarts of a failed cell from its checkpoint")
+    s.add_argument(
+        "--rerun-changed",
+        action="store_true",
+        help="train again from scratch every started cell the study file now plans otherwise",
+    )
+    s.add_argument(
+        "--grow",
+        action="store_true",
+        help="continue cells whose budget grew from their checkpoints (schedules re-planned over the new total)",
+    )
 
     st = sub.add_parser(
         "study-status", help="a table of a study's cells: state, steps, last evaluation, error"
@@ -356,6 +366,8 @@ def _study(args: argparse.Namespace) -> int:
         scale=args.scale,
         dry_run=args.dry_run,
         retries=args.retries,
+        rerun_changed=args.rerun_changed,
+        grow=args.grow,
     )
     if args.dry_run:
         return 0

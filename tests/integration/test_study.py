@@ -233,3 +233,133 @@ def test_failed_cell_is_recorded_and_the_rest_goes_on(tmp_path, capsys) -> None:
     assert "retry 1 of 1" in err
     assert "1 failed" in status_table(out)
     shutil.rmtree(out)
+
+
+# --- no silent drift, no double runs -----------------------------------------------------------
+def one_cell(tmp_path: Path, smoke_study: Path, **changes: object) -> tuple[Path, Path, Path]:
+    """A one-cell study (PPO, seed 0) whose folder already holds the smoke study's finished cell."""
+    path = write_study(tmp_path, **{"grid.algo": ["ppo"], "grid.seeds": 1, **changes})
+    out = tmp_path / "out"
+    cell = out / "CartPole-v1" / "ppo-none" / "s0"
+    shutil.copytree(smoke_study / "CartPole-v1" / "ppo-none" / "s0", cell)
+    return path, out, cell
+
+
+def test_changed_study_file_is_refused_naming_cell_and_key_then_rerun_changed(
+    smoke_study, tmp_path, capsys
+) -> None:
+    path, out, cell = one_cell(tmp_path, smoke_study, **{"eval.every": 512})
+    before = read_status(cell)
+    assert main(["study", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "CartPole-v1/ppo-none/s0" in err and "train.eval_every 1024 -> 512" in err, err
+    assert "--rerun-changed" in err
+    assert read_status(cell) == before and not (out / "cells.json").exists()
+    assert main(["study", str(path), "--out", str(out), "--rerun-changed"]) == 0
+    status = read_status(cell)
+    assert status["attempt"] == 1 and status["state"] == "done"
+    assert [int(r["global_step"]) for r in read_csv(cell / "evals.csv")] == [512, 1024, 1536, 2048]
+    cells = json.loads((out / "cells.json").read_text())["cells"]
+    assert status["fingerprint"] == cells[0]["fingerprint"]
+    capsys.readouterr()
+    assert main(["study", str(path), "--out", str(out)]) == 0  # the same file again: nothing to do
+    assert "1 of 1 cells already done" in capsys.readouterr().err
+
+
+def test_grown_budget_is_an_explicit_choice(smoke_study, tmp_path, capsys) -> None:
+    path, out, cell = one_cell(tmp_path, smoke_study, **{"budget.steps": 3072})
+    assert main(["study", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "budget grew" in err and "train.total_steps 2048 -> 3072" in err and "--grow" in err, err
+    assert main(["study", str(path), "--out", str(out), "--grow"]) == 0
+    status = read_status(cell)
+    assert status["state"] == "done" and status["steps"] == 3072 and status["grown_from"] == [2048]
+    assert load_run_config(cell / "config.yaml").train.total_steps == 3072
+
+
+def test_second_driver_and_live_cell_lease_are_refused(smoke_study, tmp_path, capsys) -> None:
+    """Another live process holding the study folder, or one cell, is named; nothing runs twice."""
+    from rlstudy.study import lease
+
+    path, out, cell = one_cell(tmp_path, smoke_study)
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        for lock, words in ((out / "study.lock", "is being run by"), (cell / "lease.json", "still run by")):
+            lock.write_text(json.dumps({"pid": holder.pid, "host": os.uname().nodename, "token": "x"}))
+            assert lease.read_lease(lock)["state"] == "live"
+            assert main(["study", str(path), "--out", str(out)]) == 2
+            err = capsys.readouterr().err
+            assert words in err and f"pid {holder.pid}" in err, err
+            lock.unlink()
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is gone: its lease is stale and taken over (the finished cell is then skipped)
+    (cell / "lease.json").write_text(json.dumps({"pid": holder.pid, "host": os.uname().nodename}))
+    assert main(["study", str(path), "--out", str(out)]) == 0
+    assert "1 of 1 cells already done" in capsys.readouterr().err
+
+
+def start_and_catch_mid_cell(out: Path, study: Path = SMOKE) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "rlstudy", "study", str(study), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None:
+        for d in cell_dirs(out) if (out / "cells.json").exists() else []:
+            ckpts = list((d / "checkpoints").glob("step_*")) if (d / "checkpoints").exists() else []
+            if (
+                read_status(d).get("state") == "running"
+                and ckpts
+                and not (d / "checkpoints" / "final").exists()
+            ):
+                return proc
+        time.sleep(0.02)
+    proc.kill()
+    raise AssertionError("no cell was caught mid-run")
+
+
+def test_driver_killed_then_rerun_at_once_no_double_run_bit_for_bit(smoke_study, tmp_path) -> None:
+    """kill -9 of the driver: its workers stop with it (checkpoint saved), and a rerun started at
+    once waits for them, then finishes every cell as the uninterrupted study did, row for row."""
+    out = tmp_path / "killed"
+    study = write_study(tmp_path, **{"grid.algo": ["ppo"], "grid.seeds": 1})
+    proc = start_and_catch_mid_cell(out, study)
+    workers = [int(read_status(d)["pid"]) for d in cell_dirs(out) if read_status(d).get("pid")]
+    proc.kill()
+    proc.wait()
+    assert main(["study", str(study), "--out", str(out)]) == 0
+    for pid in workers:  # none of the killed driver's workers is left running
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    (got,) = cell_dirs(out)
+    for ref in [smoke_study / "CartPole-v1" / "ppo-none" / "s0"]:
+        assert read_status(got)["state"] == "done" and read_status(got)["attempt"] == 2
+        for name in ("evals.csv", "updates.csv"):
+            steps = [r["global_step"] for r in read_csv(got / name)]
+            assert len(steps) == len(set(steps)), (got, name)
+        a, b = comparable(ref), comparable(got)
+        assert a["updates"] and a == b, got
+        assert not (got / "lease.json").exists()
+    assert not (out / "study.lock").exists()
+
+
+def test_sighup_stops_the_study_like_sigint(tmp_path) -> None:
+    out = tmp_path / "hup"
+    proc = start_and_catch_mid_cell(out, write_study(tmp_path, **{"grid.algo": ["ppo"], "grid.seeds": 1}))
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "SIGHUP: stopping" in err
+    states = {read_status(d).get("state") for d in cell_dirs(out)}
+    assert "running" not in states, states
+
+
+def test_workers_from_affinity_and_one_thread_for_vector_cells(monkeypatch) -> None:
+    from rlstudy.study import runner
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 64)
+    assert runner.default_workers() == 3
+    study = load_study(SMOKE, check=False)
+    assert set(runner.cell_threads(study, 4).values()) == {1}

@@ -80,6 +80,14 @@ class Algorithm(ABC):
         the next (gSDE's noise matrices) keeps training's state aside meanwhile. Default: none to keep."""
         return nullcontext()
 
+    def evaluating(self, epsilon: float) -> AbstractContextManager[float | None]:
+        """Sampled acting for evaluation (``act(obs, deterministic=False)`` in ``evaluate``,
+        ``predict``, video and watch) runs inside this, beside ``outside_training``. An epsilon-greedy
+        learner acts at the fixed evaluation rate ``epsilon`` (``train.eval_epsilon``) meanwhile,
+        not at its training epsilon, and the context yields the rate it acts at; training's own
+        schedule is left as it was. Default (not epsilon-greedy): nothing changes, yields None."""
+        return nullcontext(None)
+
     def random_actions(self, n: int) -> torch.Tensor:
         """Uniform actions (off-policy warm-up), drawn from torch's RNG so runs stay seeded."""
         if self.discrete:

@@ -6,7 +6,9 @@ every ``target_update_interval`` environment steps, and an epsilon schedule per 
 episode (exponential, as in the thesis). Rainbow's other parts (Hessel et al. 2018,
 https://arxiv.org/abs/1710.02298): prioritised replay (``prioritized``, data/replay.py), n-step returns
 (``n_step``, built when a batch is sampled) and noisy nets (``noisy``, Fortunato et al. 2018,
-https://arxiv.org/abs/1706.10295), which replace epsilon-greedy exploration.
+https://arxiv.org/abs/1706.10295), which replace epsilon-greedy exploration. Sampled evaluation acts
+epsilon-greedily at a fixed rate (``train.eval_epsilon``, 0.05 as Mnih et al. 2015; ``evaluating``),
+not at the training epsilon; greedy evaluation takes argmax Q of the mean weights.
 
     target = r^(m) + gamma^m (1 - terminated) Q_target(s', argmax_a Q_online(s', a) if double else max)
     loss   = mean_i w_i * huber(Q(s, a) - target)        (w_i = 1 without prioritised replay)
@@ -14,6 +16,8 @@ https://arxiv.org/abs/1706.10295), which replace epsilon-greedy exploration.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
@@ -186,6 +190,9 @@ class DQN(Algorithm):
         self.params = list(self.q.parameters())
         self.optimizer = self.adam(self.params, cfg)
         self.epsilon = 0.0 if cfg.noisy else cfg.epsilon.start
+        """The training epsilon (the schedule's value now; checkpointed)."""
+        self.eval_epsilon: float | None = None
+        """The rate sampled actions use instead of ``epsilon`` while ``evaluating``; else None."""
         self.target_syncs = 0
 
     def act(
@@ -199,9 +206,24 @@ class DQN(Algorithm):
             greedy = self.q(obs).argmax(-1)
             if self.cfg.noisy:
                 return greedy, {}
-            explore = torch.rand(greedy.shape, device=self.device) < self.epsilon
+            epsilon = self.epsilon if self.eval_epsilon is None else self.eval_epsilon
+            explore = torch.rand(greedy.shape, device=self.device) < epsilon
             random = torch.randint(0, self.n_actions, greedy.shape, device=self.device)
             return torch.where(explore, random, greedy), {}
+
+    @contextmanager
+    def evaluating(self, epsilon: float) -> Iterator[float | None]:
+        """Sampled actions at the evaluation rate ``epsilon`` inside; noisy nets keep their noise
+        (they have no epsilon) and yield None."""
+        if self.cfg.noisy:
+            yield None
+            return
+        before = self.eval_epsilon
+        self.eval_epsilon = float(epsilon)
+        try:
+            yield self.eval_epsilon
+        finally:
+            self.eval_epsilon = before
 
     def set_progress(self, global_step: int, episodes: int, total_steps: int | None = None) -> None:
         super().set_progress(global_step, episodes, total_steps)

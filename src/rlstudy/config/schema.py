@@ -267,6 +267,11 @@ class TrainConfig(Strict):
     eval_deterministic: bool = True
     """Greedy/mean actions in evaluation (periodic, and ``rlstudy evaluate/video/watch`` without
     --stochastic/--deterministic); false samples from the policy. PPO on Atari defaults to false."""
+    eval_epsilon: float = Field(0.05, ge=0.0, le=1.0)
+    """Sampled (not greedy) evaluation of an epsilon-greedy learner (DQN without noisy nets) acts
+    epsilon-greedily at this fixed rate, 0.05 as Mnih et al. 2015 evaluate, not at the training
+    epsilon of the moment; every evaluation path (periodic, ``evaluate``, ``predict``, video, watch)
+    uses it. Training actions keep the training schedule; greedy evaluation ignores it."""
     stop_at_return: float | None = None
     """Stop training once a periodic evaluation reaches this mean return (time-to-threshold runs)."""
     progress: bool = True

@@ -14,12 +14,25 @@ algo, intrinsic, seed, steps, params, overrides) and one run directory per cell 
 | ``error`` | the last error (an exception's one line, or how the worker process died) |
 | ``errors`` | every attempt's error, oldest first |
 | ``pid``, ``host`` | the process that ran (or runs) the cell |
+| ``fingerprint`` | a hash of the cell's resolved config (``study/plan.py``) |
+| ``grown_from`` | the budgets the cell was planned for before ``--grow`` raised them |
 
 Each cell runs in a process of its own (runs set process-wide state: seeds, torch threads). A cell
 with a checkpoint resumes from its newest one, exactly (``rlstudy.load(dir).train(until=steps)``);
 a finished cell is skipped. A cell whose process dies or raises is started again, from its newest
 checkpoint, up to ``retries`` times, then recorded as failed while the rest of the study goes on.
-SIGINT / SIGTERM stop the study: every running cell is asked to stop (it saves a checkpoint first).
+SIGINT / SIGTERM / SIGHUP stop the study: every running cell is asked to stop (it saves a checkpoint
+first).
+
+One process at a time: the driver holds ``study.lock`` in the study folder and each worker holds
+``lease.json`` in its cell (``study/lease.py``); a second driver, or a rerun while a worker still
+runs, refuses (it waits for a worker whose driver is gone, which is stopping), and a lease whose
+owner died is taken over. Local workers die with their driver (SIGTERM when it goes, however it
+went), saving a checkpoint first. A rerun whose study file now plans a started cell otherwise (any
+resolved config key: evaluation protocol, ``set``, ``params``, budget) refuses, naming the cells and
+keys, unless told ``rerun_changed`` (start them again from scratch) or, for a grown budget only,
+``grow`` (continue from the checkpoint; schedules such as ``lin_X`` are re-planned over the new total
+from where the cell stands, which no fresh run at that budget gives: the report says so).
 """
 
 from __future__ import annotations
@@ -39,11 +52,18 @@ from typing import Any
 import yaml
 
 from rlstudy.errors import RLStudyError
+from rlstudy.study import lease, plan
 from rlstudy.study.spec import Cell, Study, load_study
-from rlstudy.train.threads import auto_threads
+from rlstudy.train.threads import auto_threads, usable_cores
 
 STATUS = "status.json"
 STATES = ("done", "running", "interrupted", "failed", "pending")
+LEASE = "lease.json"
+STUDY_LOCK = "study.lock"
+HELD = 75
+"""Exit code of a worker that found its cell's lease held by another live process."""
+ORPHAN_WAIT_S = 120.0
+"""How long a rerun waits for workers of a dead driver to save their checkpoints and stop."""
 
 
 # --- status files ------------------------------------------------------------------------------
@@ -117,6 +137,24 @@ def run_cell(
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
     run_dir = Path(out) / cell["id"]
+    try:
+        held = lease.acquire(
+            run_dir / LEASE,
+            driver_pid=cell.get("driver_pid"),
+            driver_host=cell.get("driver_host"),
+            wait_remote_s=lease.STALE_S + 2 * lease.HEARTBEAT_S,
+            cell=cell["id"],
+        )
+    except lease.LeaseHeld as e:
+        print(f"study: {cell['id']} is run by {e}; not starting it twice", file=sys.stderr)
+        return HELD
+    with held:
+        return _run_cell(cell, run_dir, base, eval_spec, threads)
+
+
+def _run_cell(
+    cell: dict[str, Any], run_dir: Path, base: str | None, eval_spec: dict[str, Any], threads: int
+) -> int:
     started = time.time()
     previous = read_status(run_dir)
     attempt = int(previous.get("attempt", 0)) + 1
@@ -129,6 +167,13 @@ def run_cell(
         "id": cell["id"],
         "errors": history,
     }
+    if cell.get("fingerprint"):
+        common["fingerprint"] = cell["fingerprint"]
+    grown = list(previous.get("grown_from", []))
+    if cell.get("grown_from"):
+        grown.append(int(cell["grown_from"]))
+    if grown:
+        common["grown_from"] = grown
     agent: Any = None
     try:
         import rlstudy
@@ -193,22 +238,50 @@ def run_cell(
             agent.close()
 
 
-def _process_main(args: tuple[Any, ...]) -> None:
+def _die_with_parent(parent: int) -> None:
+    """Ask the kernel to send this process SIGTERM when its parent (the driver) goes, however it went
+    (Linux; elsewhere a watcher thread polls the parent pid). SIGTERM stops the training loop after
+    the current step, and the cell saves a checkpoint."""
+    import ctypes
+    import threading
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(1, signal.SIGTERM, 0, 0, 0) != 0:  # PR_SET_PDEATHSIG
+            raise OSError(ctypes.get_errno(), "prctl")
+    except (OSError, AttributeError):
+
+        def watch() -> None:
+            while os.getppid() == parent:
+                time.sleep(1.0)
+            os.kill(os.getpid(), signal.SIGTERM)
+
+        threading.Thread(target=watch, daemon=True).start()
+    if os.getppid() != parent:  # the driver died before the request was made
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _process_main(args: tuple[Any, ...], parent: int) -> None:
     """Entry point of a local worker process: its own process group, so a terminal's Ctrl-C reaches
-    only the study, which then asks each cell to stop once."""
+    only the study, which then asks each cell to stop once; and it dies with the driver."""
     os.setpgrp()
+    _die_with_parent(parent)
     sys.exit(run_cell(*args))
 
 
 # --- the study ---------------------------------------------------------------------------------
-def write_study_files(study: Study, out: Path, scale: float) -> None:
+def write_study_files(study: Study, out: Path, scale: float, prints: dict[str, str] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     spec = study.spec.model_dump(mode="json")
     spec["scale"] = scale
     if study.base is not None:
         spec["config"] = study.base
     (out / "study.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
-    cells = {"name": study.spec.name, "base": study.base, "cells": [c.as_dict() for c in study.cells]}
+    rows = [c.as_dict() for c in study.cells]
+    for row in rows:
+        if prints:
+            row["fingerprint"] = prints[row["id"]]
+    cells = {"name": study.spec.name, "base": study.base, "cells": rows}
     tmp = out / ".cells.json.tmp"
     tmp.write_text(json.dumps(cells, indent=2))
     tmp.replace(out / "cells.json")
@@ -224,7 +297,104 @@ def read_cells(out: Path) -> dict[str, Any]:
 
 
 def default_workers() -> int:
-    return max(1, os.cpu_count() or 1)
+    """One worker per core this process may use (its affinity, not the machine's count)."""
+    return max(1, usable_cores())
+
+
+def _image_obs(env_id: str, cache: dict[str, bool]) -> bool:
+    """Whether the env's observations are images (a network then gains from more than one thread)."""
+    if env_id not in cache:
+        import gymnasium as gym
+
+        env = gym.make(env_id)
+        cache[env_id] = len(env.observation_space.shape or ()) == 3
+        env.close()
+    return cache[env_id]
+
+
+def cell_threads(study: Study, threads: int) -> dict[str, int]:
+    """Torch threads per cell: the pool's share for image observations, one for vector ones (their
+    small networks' kernels are too short to split: ``train/threads.py``)."""
+    cache: dict[str, bool] = {}
+    return {c.id: threads if _image_obs(c.env, cache) else 1 for c in study.cells}
+
+
+# --- one process per folder and per cell, and no silent drift ----------------------------------
+def take_study_lock(folder: Path) -> lease.Lease:
+    try:
+        return lease.acquire(folder / STUDY_LOCK)
+    except lease.LeaseHeld as e:
+        raise RLStudyError(
+            f"study folder {folder} is being run by {e}; wait for it to finish or stop it "
+            f"(kill -INT {e.info.get('pid')}), or write to another --out"
+        ) from None
+
+
+def check_leases(study: Study, folder: Path, wait_s: float = ORPHAN_WAIT_S) -> None:
+    """Refuse while any cell is held by a live worker of another study driver; wait (up to
+    ``wait_s``) for workers whose driver died, which are saving their checkpoints and stopping."""
+    held = []
+    for c in study.cells:
+        try:
+            lease.wait_or_raise(folder / c.id / LEASE, wait_s)
+        except lease.LeaseHeld as e:
+            held.append(f"{c.id} ({e})")
+    if held:
+        raise RLStudyError(
+            f"study: {len(held)} cell(s) are still run by another process: {'; '.join(held[:3])}"
+            + (f"; and {len(held) - 3} more" if len(held) > 3 else "")
+            + "; wait for them or stop them, then run the study again"
+        )
+
+
+def check_drift(
+    study: Study, folder: Path, rerun_changed: bool, grow: bool
+) -> tuple[dict[str, str], dict[str, int]]:
+    """Compare every started cell's saved config with the plan the study file gives it now.
+    Returns (fingerprint per cell, old budget per cell allowed to grow); a changed cell is refused in
+    one line naming it and its changed keys, unless ``rerun_changed`` (its folder is cleared, so it
+    starts again from scratch) or, for a grown budget alone, ``grow``."""
+    import shutil
+
+    prints: dict[str, str] = {}
+    grown: dict[str, int] = {}
+    changed: list[tuple[Cell, list[tuple[str, Any, Any]]]] = []
+    for c in study.cells:
+        new = plan.plan_of(c.as_dict(), study.base)
+        prints[c.id] = plan.fingerprint(new)
+        old = plan.saved_plan(folder / c.id)
+        if old is None:
+            continue
+        diff = plan.changes(old, new)
+        if diff:
+            changed.append((c, diff))
+    growing = [(c, d) for c, d in changed if plan.grown_only(d)]
+    other = [(c, d) for c, d in changed if not plan.grown_only(d)]
+    if rerun_changed:
+        for c, _ in changed:
+            shutil.rmtree(folder / c.id)
+        return prints, grown
+    if other:
+        shown = "; ".join(f"{c.id} ({plan.show(d)})" for c, d in other[:3])
+        more = f"; and {len(other) - 3} more" if len(other) > 3 else ""
+        raise RLStudyError(
+            f"study: {len(other)} started cell(s) were planned with other settings than the study "
+            f"file gives now: {shown}{more}; train them again from scratch with --rerun-changed, "
+            "or write the study to a new --out"
+        )
+    if growing and not grow:
+        shown = "; ".join(
+            f"{c.id} ({plan.show([x for x in d if x[0] == 'train.total_steps'])})" for c, d in growing[:3]
+        )
+        more = f"; and {len(growing) - 3} more" if len(growing) > 3 else ""
+        raise RLStudyError(
+            f"study: the budget grew for {len(growing)} started cell(s): {shown}{more}; --grow "
+            "continues them from their checkpoints with schedules re-planned over the new total "
+            "(not what a fresh run at that budget gives), --rerun-changed trains them again from scratch"
+        )
+    for c, d in growing:
+        grown[c.id] = int(next(o for k, o, _ in d if k == "train.total_steps"))
+    return prints, grown
 
 
 class Progress:
@@ -265,12 +435,17 @@ def run_study(
     dry_run: bool = False,
     retries: int = 2,
     log: Callable[[str], None] | None = None,
+    rerun_changed: bool = False,
+    grow: bool = False,
 ) -> dict[str, Any]:
     """Train every cell of a study that is not done yet; returns ``{"out", "states": {id: state},
     "interrupted"}``. Running it again skips finished cells and resumes unfinished ones.
 
-    ``workers``: cells in flight at once (default: the CPU count locally; for Ray, the cluster's
-    CPUs over each cell's). ``dry_run`` prints one line per cell and its budget and writes nothing."""
+    ``workers``: cells in flight at once (default: the cores this process may use locally; for Ray,
+    the cluster's CPUs over each cell's). ``dry_run`` prints one line per cell and its budget and
+    writes nothing. A started cell the study file now plans otherwise is refused unless
+    ``rerun_changed`` (train it again from scratch) or, when only its budget grew, ``grow``
+    (continue it; see the module's docstring)."""
     say = log or (lambda line: print(line, file=sys.stderr))
     if backend not in ("local", "ray"):
         raise RLStudyError(f"unknown backend {backend!r}; use local or ray")
@@ -292,22 +467,37 @@ def run_study(
             f"{len(study.cells)} cells, {total:,d} environment steps in all (scale {factor:g}); nothing written"
         )
         return {"out": str(folder), "states": {c.id: "pending" for c in study.cells}, "interrupted": False}
-    write_study_files(study, folder, factor)
-    todo = [c for c in study.cells if cell_state(folder / c.id, c) != "done"]
-    skipped = len(study.cells) - len(todo)
-    if skipped:
-        say(f"study: {skipped} of {len(study.cells)} cells already done; skipping them")
-    eval_spec = study.spec.eval.model_dump()
-    if backend == "local":
-        n = min(workers or default_workers(), max(1, len(todo)))
-        # the cores divided among the workers, and never more threads than are free now (a busy
-        # core makes a multi-threaded network many times slower than one thread: train/threads.py)
-        threads = max(1, min(default_workers() // n, auto_threads(True)))
-        launcher: Any = _LocalPool(n)
-    else:
-        launcher = _RayPool(ray_address, workers, study.spec.device)
-        threads = launcher.threads
-    interrupted = _drive(study, folder, todo, launcher, eval_spec, threads, retries, say)
+    folder.mkdir(parents=True, exist_ok=True)
+    with take_study_lock(folder):
+        check_leases(study, folder)
+        prints, grown = check_drift(study, folder, rerun_changed, grow)
+        write_study_files(study, folder, factor, prints)
+        todo = [c for c in study.cells if cell_state(folder / c.id, c) != "done"]
+        skipped = len(study.cells) - len(todo)
+        if skipped:
+            say(f"study: {skipped} of {len(study.cells)} cells already done; skipping them")
+        eval_spec = study.spec.eval.model_dump()
+        if backend == "local":
+            n = min(workers or default_workers(), max(1, len(todo)))
+            # the cores divided among the workers, and never more threads than are free now (a busy
+            # core makes a multi-threaded network many times slower than one thread: train/threads.py)
+            threads = max(1, min(default_workers() // n, auto_threads(True)))
+            launcher: Any = _LocalPool(n)
+        else:
+            launcher = _RayPool(ray_address, workers, study.spec.device)
+            threads = launcher.threads
+        extra = {
+            c.id: {
+                "fingerprint": prints[c.id],
+                "driver_pid": os.getpid(),
+                "driver_host": socket.gethostname(),
+                "grown_from": grown.get(c.id),
+            }
+            for c in study.cells
+        }
+        interrupted = _drive(
+            study, folder, todo, launcher, eval_spec, cell_threads(study, threads), retries, say, extra
+        )
     states = {c.id: cell_state(folder / c.id, c) for c in study.cells}
     failed = [i for i, s in states.items() if s == "failed"]
     say(
@@ -324,12 +514,13 @@ def _drive(
     todo: list[Cell],
     launcher: Any,
     eval_spec: dict[str, Any],
-    threads: int,
+    threads: dict[str, int],
     retries: int,
     say: Callable[[str], None],
+    extra: dict[str, dict[str, Any]],
 ) -> bool:
     """Keep ``launcher.capacity`` cells in flight; retry a dead or failed cell up to ``retries``
-    times; on SIGINT / SIGTERM ask every running cell to stop and wait for them."""
+    times; on SIGINT / SIGTERM / SIGHUP ask every running cell to stop and wait for them."""
     pending = list(todo)
     running: dict[str, Any] = {}
     tries: dict[str, int] = {}
@@ -345,14 +536,20 @@ def _drive(
             for cell_id, handle in running.items():
                 launcher.stop(handle, out / cell_id)
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         launcher.start_up()
         while running or (pending and stop["signal"] is None):
             while pending and len(running) < launcher.capacity and stop["signal"] is None:
                 cell = pending.pop(0)
                 tries[cell.id] = tries.get(cell.id, 0) + 1
-                args = (cell.as_dict(), str(out), study.base, eval_spec, threads)
+                args = (
+                    dict(cell.as_dict(), **extra[cell.id]),
+                    str(out),
+                    study.base,
+                    eval_spec,
+                    threads[cell.id],
+                )
                 running[cell.id] = launcher.submit(args, cell.as_dict())
                 view.show(set(running), failed, done, force=True)
             for cell_id, code in launcher.finished(running):
@@ -361,6 +558,10 @@ def _drive(
                 run_dir = out / cell_id
                 if code == 0:
                     done.add(cell_id)
+                    continue
+                if code == HELD:
+                    say(f"study: {cell_id} is run by another process; left to it")
+                    failed.add(cell_id)
                     continue
                 if stop["signal"] is not None:
                     continue  # stopped on request (a cell still starting may die of the signal); resumes next time
@@ -415,7 +616,7 @@ class _LocalPool:
         pass
 
     def submit(self, args: tuple[Any, ...], cell: dict[str, Any]) -> Any:
-        p = self.ctx.Process(target=_process_main, args=(args,), name=f"rlstudy-{cell['id']}")
+        p = self.ctx.Process(target=_process_main, args=(args, os.getpid()), name=f"rlstudy-{cell['id']}")
         p.start()
         return p
 

@@ -6,18 +6,25 @@ directory, ``ENV/ALGO-IM/sSEED`` (plus ``-key=value`` parts for extra axes), and
 build its run config. ``load_study`` resolves every cell's config and checks each algorithm against
 its env's action space when the file is read, so an impossible grid fails before anything trains.
 
+What the study itself decides for every cell (algorithm, env, intrinsic method, seed, budget, device,
+evaluation protocol, checkpointing) is written in the study's own fields only: the config keys behind
+them (``STUDY_OWNED``) are refused in ``set`` and as ``params`` axes, naming the field to use, so no
+setting is overridden without a word. Names that match nothing are refused too, with the nearest
+valid one: a ``budget.env`` key or a reference's env outside ``grid.env``, an ``exclude`` rule that
+matches no cell.
+
 ```yaml
 name: smoke
 config: thesis                    # a preset or a YAML file (relative to the study file), optional
 set: ["log.tensorboard=false"]    # overrides for every cell
 grid:
   algo: [ppo, dqn]
-  env: [CartPole-v1]
+  env: [CartPole-v1, Pendulum-v1]
   intrinsic: [none]               # intrinsic.name of each cell
   seeds: 3                        # or a list [0, 1, 2]
   params: {algo.lr: [1e-3, 3e-4]} # any config key as an extra axis
 budget: {steps: 100000, family: {atari: 1000000}, env: {CartPole-v1: 50000}}
-eval: {every: 10000, episodes: 10, deterministic: true}
+eval: {every: 10000, episodes: 10, deterministic: true, epsilon: 0.05}
 exclude: [{algo: dqn, env: Pendulum-v1}]
 ```
 """
@@ -25,6 +32,7 @@ exclude: [{algo: dqn, env: Pendulum-v1}]
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -101,6 +109,9 @@ class EvalProtocol(_Strict):
     """Greedy/mean actions (true) or sampled ones, for every cell whatever its own default."""
     envs: int = Field(5, ge=1)
     """Parallel evaluation envs."""
+    epsilon: float = Field(0.05, ge=0.0, le=1.0)
+    """Sampled evaluation of epsilon-greedy learners (DQN) acts epsilon-greedily at this fixed rate,
+    the same for every cell (``train.eval_epsilon``), not at each learner's training epsilon."""
 
 
 class Reference(_Strict):
@@ -261,6 +272,128 @@ def _check_exclude(spec: StudySpec) -> None:
                 )
 
 
+def _flow(value: Any) -> str:
+    """``value`` as one line of YAML (flow style, no document end marker)."""
+    text = yaml.safe_dump(value, default_flow_style=True).strip()
+    return text.removesuffix("\n...").strip()
+
+
+STUDY_OWNED: dict[str, tuple[str | None, str]] = {
+    "algo.name": ("grid.algo", "write `grid: {{algo: {many}}}`"),
+    "env.id": ("grid.env", "write `grid: {{env: {many}}}`"),
+    "intrinsic.name": ("grid.intrinsic", "write `grid: {{intrinsic: {many}}}`"),
+    "train.seed": ("grid.seeds", "write `grid: {{seeds: {many}}}` (a count or the list of seeds)"),
+    "train.total_steps": (
+        "budget.steps",
+        "write `budget: {{steps: {one}}}` (or per env id: `budget: {{env: {{ENV_ID: N}}}}`)",
+    ),
+    "train.total_episodes": (
+        "budget.steps",
+        "a study budgets every cell in environment steps: write `budget: {{steps: N}}` instead",
+    ),
+    "train.device": ("device", "write `device: {one}` at the top of the study file"),
+    "train.eval_every": ("eval.every", "write `eval: {{every: {one}}}`"),
+    "train.eval_episodes": ("eval.episodes", "write `eval: {{episodes: {one}}}`"),
+    "train.eval_deterministic": ("eval.deterministic", "write `eval: {{deterministic: {one}}}`"),
+    "train.eval_envs": ("eval.envs", "write `eval: {{envs: {one}}}`"),
+    "train.eval_epsilon": ("eval.epsilon", "write `eval: {{epsilon: {one}}}`"),
+    "checkpoint.every_steps": (
+        "checkpoints",
+        "write `checkpoints: N`, the number of checkpoints per cell over its budget",
+    ),
+    "checkpoint.keep": ("checkpoints", "write `checkpoints: N` (a study keeps max(3, N) of them)"),
+    "train.progress": (None, "cells never show progress bars (the study shows one live line); remove it"),
+    "train.stop_at_return": (None, "every cell trains to its whole budget; remove it"),
+    "train.torch_threads": (None, "the runner divides the CPUs among its workers (`--workers`); remove it"),
+}
+"""The config keys a study decides for every cell: the cell's axes and budget (passed to
+``rlstudy.create`` beside the overrides), ``pinned_overrides``, ``train.device`` and the runner's
+``train.torch_threads``; each with the study field that sets it (None: no field, the study fixes it)
+and how to write that instead. ``set`` and ``grid.params`` may not name them."""
+
+
+def _dotted(key: str, value: Any) -> Iterator[tuple[str, Any]]:
+    """``key`` and, through nested mappings, every dotted key below it, with its value."""
+    yield key, value
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _dotted(f"{key}.{k}", v)
+
+
+def _owned(where: str, key: str, values: list[Any]) -> ConfigError:
+    field_name, how = STUDY_OWNED[key]
+    one = _flow(values[0]) if values else "..."
+    text = how.format(one=one, many=_flow(values))
+    if field_name is None:
+        return ConfigError(f"{where}: {key} is fixed by the study for every cell; {text}")
+    return ConfigError(f"{where}: {key} is the study's `{field_name}` field; {text}")
+
+
+def _check_owned(spec: StudySpec) -> None:
+    """Refuse the keys of ``STUDY_OWNED`` in ``set`` and ``grid.params`` (also inside a section
+    written as a mapping, ``train={seed: 1}``): the study's own fields would override them silently."""
+    from rlstudy.config.load import parse_override
+
+    for item in spec.set:
+        try:
+            parsed = parse_override(item)
+        except ConfigError as e:
+            raise ConfigError(f"set: {e}") from None
+        for top, value in parsed.items():
+            for key, v in _dotted(str(top), value):
+                if key in STUDY_OWNED:
+                    raise _owned("set", key, [v])
+    for raw, values in spec.grid.params.items():
+        top = ".".join(p for p in raw.strip().split(".") if p)
+        hits: dict[str, list[Any]] = {top: []} if top in STUDY_OWNED else {}
+        for value in values:
+            for key, v in _dotted(top, value):
+                if key in STUDY_OWNED:
+                    hits.setdefault(key, []).append(v)
+        if hits:
+            key = next(iter(hits))
+            raise _owned("grid.params", key, hits[key])
+
+
+def _check_names(spec: StudySpec) -> None:
+    """Env ids named outside the grid (budget.env keys, references) must be envs of the grid."""
+    envs = spec.grid.env
+    listed = ", ".join(envs)
+    for env in spec.budget.env:
+        if env not in envs:
+            raise ConfigError(
+                f"budget.env: {env!r} is not in grid.env{did_you_mean(env, envs)}; grid.env: {listed}"
+            )
+    for i, ref in enumerate(spec.references):
+        if ref.env not in envs:
+            raise ConfigError(
+                f"references[{i}].env: {ref.env!r} is not in grid.env{did_you_mean(ref.env, envs)}; "
+                f"grid.env: {listed}"
+            )
+
+
+def _unmatched(spec: StudySpec, rule: dict[str, Any]) -> ConfigError:
+    """The error for an exclude rule that matches no cell, naming the value that is not in the grid."""
+    axes: dict[str, tuple[str, list[Any]]] = {
+        "algo": ("grid.algo", list(spec.grid.algo)),
+        "env": ("grid.env", list(spec.grid.env)),
+        "intrinsic": ("grid.intrinsic", list(spec.grid.intrinsic)),
+        "seed": ("grid.seeds", spec.grid.seed_list()),
+        **{k: (f"grid.params.{k}", list(v)) for k, v in spec.grid.params.items()},
+    }
+    shown = f"exclude rule {_flow(rule)} matches no cell"
+    for key, value in rule.items():
+        where, axis = axes[str(key)]
+        if value in axis:
+            continue
+        names = [str(a) for a in axis]
+        hint = did_you_mean(str(value), names)
+        if str(value) in names:  # the same text, another type: a quoted number, say
+            hint = f" (the grid holds {axis[names.index(str(value))]!r}: write it without quotes)"
+        return ConfigError(f"{shown}: {key} {value!r} is not in {where}{hint}; {where}: {', '.join(names)}")
+    return ConfigError(f"{shown}; drop it")
+
+
 def pinned_overrides(spec: StudySpec, steps: int, scale: float) -> list[str]:
     """The evaluation protocol and checkpointing every cell gets, whatever its own defaults."""
     ev = spec.eval
@@ -270,6 +403,7 @@ def pinned_overrides(spec: StudySpec, steps: int, scale: float) -> list[str]:
         f"train.eval_episodes={ev.episodes}",
         f"train.eval_deterministic={str(ev.deterministic).lower()}",
         f"train.eval_envs={min(ev.envs, ev.episodes)}",
+        f"train.eval_epsilon={ev.epsilon!r}",
         f"checkpoint.every_steps={max(1, steps // spec.checkpoints)}",
         f"checkpoint.keep={max(3, spec.checkpoints)}",
         "train.progress=false",
@@ -278,14 +412,19 @@ def pinned_overrides(spec: StudySpec, steps: int, scale: float) -> list[str]:
 
 
 def expand(spec: StudySpec, scale: float | None = None) -> list[Cell]:
-    """Every cell of the grid in a fixed order (env, algo, intrinsic, params, seed), less ``exclude``."""
+    """Every cell of the grid in a fixed order (env, algo, intrinsic, params, seed), less ``exclude``.
+    Refuses what the study would drop or contradict without a word: keys of ``STUDY_OWNED`` in
+    ``set`` or ``params``, env ids outside the grid, exclude rules that match no cell."""
     import itertools
 
     _check_exclude(spec)
+    _check_owned(spec)
+    _check_names(spec)
     factor = spec.scale if scale is None else scale
     keys = list(spec.grid.params)
     combos = list(itertools.product(*(spec.grid.params[k] for k in keys))) if keys else [()]
     cells = []
+    used = [False] * len(spec.exclude)
     for env in spec.grid.env:
         steps = budget_for(spec, env, factor)
         for algo in spec.grid.algo:
@@ -295,14 +434,19 @@ def expand(spec: StudySpec, scale: float | None = None) -> list[Cell]:
                     for seed in spec.grid.seed_list():
                         over = [
                             *spec.set,
-                            *(f"{k}={yaml.safe_dump(v, default_flow_style=True).strip()}" for k, v in params),
+                            *(f"{k}={_flow(v)}" for k, v in params),
                             f"intrinsic.name={im}",
                             f"train.device={spec.device}",
                             *pinned_overrides(spec, steps, factor),
                         ]
                         cell = Cell(env, algo, im, seed, steps, params, tuple(over))
-                        if not any(_matches(cell, rule) for rule in spec.exclude):
+                        hit = [_matches(cell, rule) for rule in spec.exclude]
+                        used = [u or h for u, h in zip(used, hit, strict=True)]
+                        if not any(hit):
                             cells.append(cell)
+    for rule, u in zip(spec.exclude, used, strict=True):
+        if not u:
+            raise _unmatched(spec, rule)
     ids = [c.id for c in cells]
     dup = next((i for i in ids if ids.count(i) > 1), None)
     if dup is not None:
