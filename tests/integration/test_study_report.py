@@ -3,17 +3,24 @@ files; the HTML is self-contained and opens in a real headless browser without e
 
 from __future__ import annotations
 
+import contextlib
+import csv
 import json
 import math
 import re
 import shutil
 import subprocess
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
 import rlstudy
+from rlstudy.study import figures, stats
+from rlstudy.study import report as report_module
 from rlstudy.study.runner import read_status, run_cell, write_study_files
 from rlstudy.study.spec import load_study
 
@@ -98,8 +105,8 @@ def test_report_numbers_equal_the_runs(study) -> None:
         assert row["seeds"] == "2"
         assert row["mean"] == f"{np.mean(scores):.2f}"
         assert row["IQM"] == f"{iqm(scores):.2f}"
-        low, high = (float(v) for v in row["IQM 95% CI"].strip("[]").split(","))
-        assert min(scores) - 0.01 <= low <= high <= max(scores) + 0.01
+        # two seeds give no 95% interval (a bootstrap of two runs is their [min, max])
+        assert row["IQM 95% CI"] == row["mean 95% CI"] == "n/a (2 seeds)"
     # behaviour: entropy from the JSONs, divergence from the action counts
     beh = {r["algo-IM"]: r for r in md_table(md, "env", "action entropy (nats)")}
     for variant in perf:
@@ -126,13 +133,16 @@ def test_report_numbers_equal_the_runs(study) -> None:
     (imp,) = md_table(md, "algo", "P(IM > none)")
     assert (imp["algo"], imp["IM"], imp["envs"], imp["seeds"]) == ("dqn", "fake", "1", "2")
     assert imp["P(IM > none)"] == f"{np.mean(pairs):.3f}"
-    # on- vs off-policy: the change in final return and in action entropy that "fake" makes to DQN
+    # on- vs off-policy: the change in final return and in action entropy that "fake" makes to DQN,
+    # paired by seed
     (onoff,) = md_table(md, "env", "change in final return")
-    assert (onoff["kind"], onoff["seeds"]) == ("off-policy", "2")
-    assert onoff["change in final return"] == f"{np.mean(x) - np.mean(y):.2f}"
+    assert (onoff["kind"], onoff["seeds"], onoff["return 95% CI"]) == ("off-policy", "2", "n/a (2 seeds)")
+    assert onoff["change in final return"] == f"{np.mean([a - b for a, b in zip(x, y, strict=True)]):.2f}"
     ent_x = [f["action_entropy"] for f in finals(study, "dqn-fake")]
     ent_y = [f["action_entropy"] for f in finals(study, "dqn-none")]
-    assert onoff["change in action entropy"] == f"{np.mean(ent_x) - np.mean(ent_y):.3f}"
+    ent_d = [a - b for a, b in zip(ent_x, ent_y, strict=True)]
+    assert onoff["change in action entropy"] == f"{np.mean(ent_d):.3f}"
+    assert "the data cannot tell whether fake helps or hurts dqn" in md
     # cost from status.json
     cost = {r["cell"]: r for r in md_table(md, "cell", "steps per second")}
     assert len(cost) == 6
@@ -143,11 +153,16 @@ def test_report_numbers_equal_the_runs(study) -> None:
         assert row["steps per second"] == f"{status['steps'] / status['wall_s']:.0f}"
     # the sentences follow the numbers
     best = max(perf.values(), key=lambda r: float(r["IQM"]))
-    assert f"On CartPole-v1, {best['algo-IM']} has the highest IQM ({best['IQM']}" in md
+    assert f"On CartPole-v1, {best['algo-IM']} has the highest IQM ({best['IQM']})" in md
     assert "No cell failed." in md
-    # report.json holds the same tables
-    tables = json.loads((study / "report" / "report.json").read_text())
-    assert len(tables["performance"]["rows"]) == 3
+    # report.json holds the same tables, as numbers
+    doc = json.loads((study / "report" / "report.json").read_text())
+    assert len(doc["tables"]["performance"]["rows"]) == 3
+    assert doc["scores"]["final_return"]["CartPole-v1"]["dqn-fake"] == {"0": x[0], "1": x[1]}
+    (effect,) = doc["effects"]
+    assert (effect["algo"], effect["im"], effect["seeds"], effect["ci_low"]) == ("dqn", "fake", 2, None)
+    assert effect["effect"] == pytest.approx(np.mean(x) - np.mean(y))
+    assert doc["interaction"] == []
 
 
 def test_report_html_is_self_contained(study) -> None:
@@ -212,3 +227,443 @@ def test_report_opens_in_headless_chromium(study, tmp_path) -> None:
 
     pixels = matplotlib.image.imread(shot)
     assert pixels.shape[0] >= 1000 and pixels[..., :3].std() > 0.02  # not blank
+
+
+# --- synthetic study folders: known effects, no training -----------------------------------------
+def write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def fake_cell(
+    root: Path,
+    env: str,
+    algo: str,
+    im: str,
+    seed: int,
+    score: float | None,
+    counts: tuple[int, int] = (50, 50),
+    params: dict | None = None,
+    steps: int = 1000,
+) -> dict:
+    """One cell's run folder as the runner leaves it: status.json, final-evaluation JSON and the CSV
+    logs. ``score=None`` makes a failed cell (no final evaluation)."""
+    params = params or {}
+    cid = f"{env}/{algo}-{im}" + "".join(f"-{k.split('.')[-1]}={v}" for k, v in params.items()) + f"/s{seed}"
+    run = root / cid
+    (run / "eval").mkdir(parents=True)
+    ret = 0.0 if score is None else score
+    episodes = [
+        {"global_step": s, "episode": i, "return": ret * s / steps}
+        for i, s in enumerate((250, 500, 750, 1000), 1)
+    ]
+    if im != "none":
+        episodes = [dict(r, intrinsic_return=0.5) for r in episodes]
+    write_csv(run / "episodes.csv", episodes)
+    write_csv(run / "evals.csv", [{"global_step": s, "mean_return": ret * s / steps} for s in (500, 1000)])
+    terms = ["loss_policy", "loss_value"] if algo in ("ppo", "a2c") else ["loss_q"]
+    write_csv(
+        run / "updates.csv",
+        [
+            {"global_step": 250 * i, "update": i, "wall_time_s": 0.1 * i, "sps": 1000}
+            | {t: 1.0 / i for t in terms}
+            for i in (1, 2, 3, 4)
+        ],
+    )
+    status: dict = {"attempt": 1, "steps": steps, "wall_s": 2.0}
+    if score is None:
+        status |= {"state": "failed", "attempt": 3, "error": "RuntimeError: boom"}
+    else:
+        shares = np.array(counts, float) / sum(counts)
+        final = {
+            "mean_return": score,
+            "returns": [score, score],
+            "action_counts": {"0": counts[0], "1": counts[1]},
+            "action_names": ["left", "right"],
+            "action_entropy": float(-(shares[shares > 0] * np.log(shares[shares > 0])).sum()),
+            "distinct_states": 10 + seed,
+            "rooms_visited": None,
+        }
+        (run / "eval" / f"eval_step{steps}.json").write_text(json.dumps(final))
+        status |= {
+            "state": "done",
+            "final_eval": {"path": f"eval/eval_step{steps}.json", "mean_return": score},
+        }
+    (run / "status.json").write_text(json.dumps(status))
+    return {
+        "id": cid,
+        "env": env,
+        "algo": algo,
+        "intrinsic": im,
+        "seed": seed,
+        "steps": steps,
+        "params": params,
+        "overrides": [],
+    }
+
+
+@contextlib.contextmanager
+def quick_report() -> Iterator[dict[str, Any]]:
+    """Within: fewer bootstrap resamples (the rules, not the precision, are under test), and figures
+    kept by file name for inspection instead of rendered (the smoke study's tests render them)."""
+    drawn: dict[str, Any] = {}
+
+    def keep(fig: Any, path: Path, dpi: int = 90) -> Path:
+        drawn[Path(path).name] = fig
+        figures.pyplot().close(fig)
+        Path(path).write_bytes(b"")
+        return Path(path)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(stats, "BOOTSTRAP_REPS", 20)
+        mp.setattr(report_module, "CURVE_REPS", 10)
+        mp.setattr(figures, "save", keep)
+        yield drawn
+
+
+def fake_study(root: Path, cells: list[dict], references: list[dict] | None = None) -> Path:
+    spec = {
+        "name": root.name,
+        "scale": 1.0,
+        "eval": {"episodes": 2, "deterministic": True},
+        "references": references or [],
+    }
+    (root / "study.yaml").write_text(yaml.safe_dump(spec))
+    (root / "cells.json").write_text(json.dumps({"name": root.name, "base": None, "cells": cells}))
+    return root
+
+
+def js(p: list[float], q: list[float]) -> float:
+    """Jensen-Shannon divergence in nats, by hand."""
+    p_, q_ = np.array(p, float) / sum(p), np.array(q, float) / sum(q)
+    m = (p_ + q_) / 2
+    return 0.5 * sum(a * math.log(a / b) for a, b in zip(p_, m, strict=True) if a > 0) + 0.5 * sum(
+        a * math.log(a / b) for a, b in zip(q_, m, strict=True) if a > 0
+    )
+
+
+E1, E2 = "CartPole-v1", "Acrobot-v1"
+BASE = [0.0, 100.0, 200.0, 300.0, 1000.0]  # seed 4 far off, so unpaired comparisons mislead
+OFFSET = {"ppo": 5.0, "a2c": 7.0, "dqn": 3.0}
+A2C_E1 = [4.0, 8.0, -2.0, 6.0, 9.0]  # a2c-fake minus a2c-none on E1, per seed
+
+
+def effect_scores() -> dict[tuple[str, str, str], dict[int, float | None]]:
+    """(env, algo, im) -> {seed: score}: on E1, fake adds 10 to PPO on every seed, A2C_E1 to A2C and
+    takes 50 from DQN (whose no-IM seed 4 failed); on E2, fake adds 10 to every learner."""
+    out: dict[tuple[str, str, str], dict[int, float | None]] = {}
+    for env, shift in ((E1, 0.0), (E2, 20.0)):
+        for algo in ("ppo", "a2c", "dqn"):
+            base = {s: b + OFFSET[algo] + shift for s, b in enumerate(BASE)}
+            out[(env, algo, "none")] = dict(base)
+            e1_gain = {"ppo": [10.0] * 5, "a2c": A2C_E1, "dqn": [-50.0] * 5}[algo]
+            gain = e1_gain if env == E1 else [10.0] * 5
+            out[(env, algo, "fake")] = {s: base[s] + gain[s] for s in base}
+    out[(E1, "dqn", "none")][4] = None
+    return out
+
+
+def effect_counts(env: str, algo: str, im: str, seed: int) -> tuple[int, int]:
+    if env == E1 and algo == "ppo" and im == "fake":
+        return 70 + seed, 30 - seed
+    return 50 + 2 * seed, 50 - 2 * seed
+
+
+REFS = [
+    {"env": E1, "algo": "ppo", "score": 500.0, "frames": 100_000, "source": "Inside, 2020"},
+    {"env": E1, "algo": "dqn", "score": 100_000.0, "frames": 10_000_000, "source": "Far above, 2021"},
+]
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory) -> dict:
+    """A study of 2 envs x (ppo, a2c, dqn) x (none, fake) x 5 seeds with the effects above, its report
+    written once, and the figures it drew."""
+    root = tmp_path_factory.mktemp("synthetic") / "effects"
+    scores = effect_scores()
+    cells = [
+        fake_cell(root, env, algo, im, s, v, effect_counts(env, algo, im, s))
+        for (env, algo, im), per in scores.items()
+        for s, v in per.items()
+    ]
+    fake_study(root, cells, REFS)
+    with quick_report() as drawn:
+        rlstudy.report(root)
+        diffs = {}  # per (env, algo), by hand: fake minus none for the seeds both finished
+        for env in (E1, E2):
+            for algo in ("ppo", "a2c", "dqn"):
+                x, y = scores[(env, algo, "fake")], scores[(env, algo, "none")]
+                diffs[(env, algo)] = {s: x[s] - y[s] for s in x if x[s] is not None and y[s] is not None}
+        intervals = {k: stats.bootstrap_mean(np.array(list(d.values()))) for k, d in diffs.items()}
+    return {
+        "root": root,
+        "md": (root / "report" / "report.md").read_text(),
+        "doc": json.loads((root / "report" / "report.json").read_text()),
+        "figures": drawn,
+        "scores": scores,
+        "diffs": diffs,
+        "intervals": intervals,
+    }
+
+
+def test_effects_are_paired_by_seed(synthetic) -> None:
+    effects = {(r["env"], r["algo"]): r for r in synthetic["doc"]["effects"]}
+    assert len(effects) == 6 and all(
+        r["im"] == "fake" and r["baseline"] == f"{r['algo']}-none" for r in effects.values()
+    )
+    # +10 on every seed is +10 [10, 10], however far apart the seeds' scores are
+    ppo = effects[(E1, "ppo")]
+    assert (ppo["effect"], ppo["ci_low"], ppo["ci_high"], ppo["seeds"]) == (10.0, 10.0, 10.0, 5)
+    # a failed no-IM seed is left out, not compared with the IM side's seed: -50 stays -50
+    dqn = effects[(E1, "dqn")]
+    assert (dqn["effect"], dqn["ci_low"], dqn["ci_high"], dqn["seeds"]) == (-50.0, -50.0, -50.0, 4)
+    assert dqn["seed_ids"] == [0, 1, 2, 3] and dqn["unpaired_seeds"] == [4]
+    # an effect that varies by seed: its mean and the bootstrap of the per-seed differences
+    a2c = effects[(E1, "a2c")]
+    assert a2c["effect"] == pytest.approx(np.mean(A2C_E1)) and a2c["seeds"] == 5
+    assert (a2c["ci_low"], a2c["ci_high"]) == pytest.approx(synthetic["intervals"][(E1, "a2c")])
+    assert a2c["ci_low"] < a2c["effect"] < a2c["ci_high"]
+    for env, algo in [(E2, a) for a in ("ppo", "a2c", "dqn")]:
+        assert (effects[(env, algo)]["effect"], effects[(env, algo)]["ci_low"]) == (10.0, 10.0)
+    md = synthetic["md"]
+    rows = {(r["env"], r["algo"]): r for r in md_table(md, "env", "change in final return")}
+    assert rows[(E1, "ppo")]["change in final return"] == "10.00"
+    assert rows[(E1, "ppo")]["return 95% CI"] == "[10.00, 10.00]"
+    assert (rows[(E1, "dqn")]["change in final return"], rows[(E1, "dqn")]["seeds"]) == ("-50.00", "4")
+    assert (
+        "fake changes ppo's final return by +10.00 (95% CI [10.00, 10.00], 5 seeds): the interval excludes zero, fake helps ppo here."
+        in md
+    )
+    assert (
+        "fake changes dqn's final return by -50.00 (95% CI [-50.00, -50.00], 4 seeds) (seed(s) 4 left out"
+        in md
+    )
+    assert "fake hurts dqn here." in md
+
+
+def test_interaction_of_on_and_off_policy_learners(synthetic) -> None:
+    rows = {(r["env"], r["on"], r["off"]): r for r in synthetic["doc"]["interaction"]}
+    # one row per (on-policy, off-policy) pair, per env and over envs
+    assert set(rows) == {(e, on, "dqn") for e in (E1, E2, "all") for on in ("ppo", "a2c")}
+    d = synthetic["diffs"]
+    for env in (E1, E2):
+        for on in ("ppo", "a2c"):
+            per_seed = {s: d[(env, on)][s] - d[(env, "dqn")][s] for s in d[(env, "dqn")]}
+            row = rows[(env, on, "dqn")]
+            assert row["effect"] == pytest.approx(np.mean(list(per_seed.values())))
+            assert (row["seeds"], row["im"]) == (len(per_seed), "fake")
+    # by hand: PPO gains 10 and DQN loses 50 on E1 (seeds 0-3), both gain 10 on E2
+    assert [rows[(E1, "ppo", "dqn")][k] for k in ("effect", "ci_low", "ci_high", "seeds")] == [
+        60.0,
+        60.0,
+        60.0,
+        4,
+    ]
+    assert [rows[(E2, "ppo", "dqn")][k] for k in ("effect", "ci_low", "ci_high", "seeds")] == [
+        0.0,
+        0.0,
+        0.0,
+        5,
+    ]
+    # over envs: per seed the mean over envs, for the seeds both envs have
+    assert [rows[("all", "ppo", "dqn")][k] for k in ("effect", "ci_low", "ci_high", "seeds")] == [
+        30.0,
+        30.0,
+        30.0,
+        4,
+    ]
+    a2c_all = [((A2C_E1[s] + 50) + 0.0) / 2 for s in range(4)]
+    assert rows[("all", "a2c", "dqn")]["effect"] == pytest.approx(np.mean(a2c_all))
+    md = synthetic["md"]
+    table = md_table(md, "env", "interaction")
+    assert {(r["env"], r["on-policy"], r["off-policy"]) for r in table} == set(rows)
+    assert (
+        "On CartPole-v1, fake's effect on ppo minus its effect on dqn is +60.00 (95% CI [60.00, 60.00], 4 seeds): the interval excludes zero"
+        in md
+    )
+    assert (
+        "On Acrobot-v1, fake's effect on ppo minus its effect on dqn is +0.00 (95% CI [0.00, 0.00], 5 seeds): the interval includes zero, so the data cannot tell"
+        in md
+    )
+    assert (
+        'With one off-policy algorithm (dqn), "off-policy" in these rows means dqn: that side of the comparison is confounded'
+        in md
+    )
+
+
+def test_report_json_holds_numbers(synthetic) -> None:
+    doc = synthetic["doc"]
+    assert doc["statistics"]["min_seeds_for_interval"] == 3
+
+    def plain(v) -> bool:
+        return v is None or isinstance(v, bool | int | float | str)
+
+    for key, table in doc["tables"].items():
+        width = len(table["headers"])
+        for row in table["rows"]:
+            assert len(row) == width and all(plain(v) for v in row), (key, row)
+            for v in row:  # no number hidden in a string
+                if isinstance(v, str):
+                    assert not v.startswith("[") and not v.startswith("n/a"), (key, row)
+                    with pytest.raises(ValueError):
+                        float(v)
+    perf = doc["tables"]["performance"]
+    assert perf["headers"] == [
+        "env",
+        "algo-IM",
+        "seeds",
+        "mean",
+        "mean 95% CI low",
+        "mean 95% CI high",
+        "IQM",
+        "IQM 95% CI low",
+        "IQM 95% CI high",
+    ]
+    row = next(r for r in perf["rows"] if r[:2] == [E1, "ppo-fake"])
+    values = [BASE[s] + 15.0 for s in range(5)]
+    assert row[2] == 5 and row[3] == pytest.approx(np.mean(values)) and row[6] == pytest.approx(iqm(values))
+    assert row[4] <= row[3] <= row[5]
+    # every per-seed score behind the tables, failed cells absent
+    finals = doc["scores"]["final_return"]
+    for (env, algo, im), per in synthetic["scores"].items():
+        assert finals[env][f"{algo}-{im}"] == {str(s): v for s, v in per.items() if v is not None}
+    for r in doc["effects"] + doc["interaction"]:
+        assert all(isinstance(r[k], float) for k in ("effect", "ci_low", "ci_high")) and isinstance(
+            r["seeds"], int
+        )
+
+
+def test_js_divergence_beside_its_noise_floor(synthetic) -> None:
+    doc = synthetic["doc"]
+    beh = doc["tables"]["behaviour"]
+    col = {h: i for i, h in enumerate(beh["headers"])}
+    rows = {(r[0], r[1]): r for r in beh["rows"]}
+    twin = [effect_counts(E1, "ppo", "none", s) for s in range(5)]
+    mine = [effect_counts(E1, "ppo", "fake", s) for s in range(5)]
+    paired = [js(a, b) for a, b in zip(mine, twin, strict=True)]
+    floor = np.mean([js(twin[a], twin[b]) for a in range(5) for b in range(a + 1, 5)])
+    row = rows[(E1, "ppo-fake")]
+    assert row[col["JS divergence from no-IM twin"]] == pytest.approx(np.mean(paired))
+    assert row[col["JS noise floor"]] == pytest.approx(floor)
+    low, high = row[col["JS 95% CI low"]], row[col["JS 95% CI high"]]
+    assert floor < low <= np.mean(paired) <= high  # far above what chance gives
+    assert doc["scores"]["js_from_twin"][E1]["ppo-fake"] == pytest.approx(
+        {str(s): v for s, v in enumerate(paired)}
+    )
+    # a no-IM row: no divergence from itself, but the floor between its own seeds
+    none = rows[(E1, "ppo-none")]
+    assert none[col["JS divergence from no-IM twin"]] is None and none[
+        col["JS noise floor"]
+    ] == pytest.approx(floor)
+    assert "On CartPole-v1, ppo-fake's actions diverge from ppo-none's by" in synthetic["md"]
+    assert "the interval lies above the floor, more than chance gives." in synthetic["md"]
+
+
+def test_loss_figure_gives_each_variant_one_colour_and_a_legend(synthetic) -> None:
+    fig = synthetic["figures"]["losses_0.png"]
+    (legend,) = fig.legends
+    legend_colours = {
+        t.get_text(): h.get_color() for t, h in zip(legend.get_texts(), legend.legend_handles, strict=True)
+    }
+    assert set(legend_colours) == {f"{a}-{i}" for a in ("ppo", "a2c", "dqn") for i in ("none", "fake")}
+    assert len(set(legend_colours.values())) == 6
+    seen: dict[str, set[str]] = {}
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            seen.setdefault(line.get_label(), set()).add(line.get_color())
+    # dqn's loss_q panel has only DQN's lines: they keep DQN's colour, not the first of the cycle
+    assert {k: v for k, v in seen.items()} == {k: {c} for k, c in legend_colours.items()}
+    # the same colours in the other figures
+    curves = synthetic["figures"]["learning_curves_0.png"]
+    assert {
+        ln.get_label(): ln.get_color()
+        for ln in curves.axes[0].get_lines()
+        if ln.get_label() in legend_colours
+    } == legend_colours
+
+
+def test_references_outside_the_curves_do_not_squash_them(synthetic) -> None:
+    ax = synthetic["figures"]["learning_curves_0.png"].axes[0]
+    low, high = ax.get_ylim()
+    ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines() if ln.get_linestyle() != "--"]
+    ys += [path.vertices[:, 1] for band in ax.collections for path in band.get_paths()]  # 95% bands
+    top, bottom = max(y.max() for y in ys), min(y.min() for y in ys)
+    assert low <= bottom and top <= high < 1.2 * top  # the range is the curves', not the far reference's
+    dashed = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+    assert [list(ln.get_ydata()) for ln in dashed] == [[500.0, 500.0]]  # the reference inside the range
+    texts = [t.get_text() for t in ax.texts]
+    assert any(t.startswith("ppo Inside (100,000 frames): 500") for t in texts)
+    (arrow,) = [t for t in texts if "Far above" in t]
+    assert arrow == "dqn Far above (10,000,000 frames): 100000 (above this range)"
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory) -> dict:
+    """Ties (every score 0, every action distribution equal), one and two seeds, and a params axis."""
+    root = tmp_path_factory.mktemp("synthetic") / "small"
+    cells = [
+        fake_cell(root, E1, a, i, s, 0.0) for a in ("ppo", "dqn") for i in ("none", "fake") for s in (0, 1)
+    ]
+    cells += [fake_cell(root, E2, "ppo", "none", 0, 213.0), fake_cell(root, E2, "dqn", "none", 0, 100.0)]
+    env3 = "MountainCar-v0"
+    for s in (0, 1, 2):
+        cells.append(fake_cell(root, env3, "ppo", "none", s, float(s + 1), params={"algo.gamma": 0.9}))
+        cells.append(fake_cell(root, env3, "ppo", "fake", s, 2.0 * (s + 1), params={"algo.gamma": 0.9}))
+    fake_study(root, cells)
+    with quick_report():
+        rlstudy.report(root)
+    return {
+        "md": (root / "report" / "report.md").read_text(),
+        "doc": json.loads((root / "report" / "report.json").read_text()),
+    }
+
+
+def test_ties_are_said_as_ties(small) -> None:
+    md = small["md"]
+    assert "On CartPole-v1, ppo-none, ppo-fake, dqn-none and dqn-fake all tie with an IQM of 0.00." in md
+    assert "has the highest IQM (0.00" not in md
+    assert (
+        "On CartPole-v1, ppo-none, ppo-fake, dqn-none and dqn-fake spread their actions equally (entropy 0.693 nats)."
+        in md
+    )
+    assert "spreads its actions most" not in md.split("## 3. Behaviour")[1].split("On Acrobot-v1")[0]
+
+
+def test_intervals_need_three_seeds(small) -> None:
+    md, doc = small["md"], small["doc"]
+    perf = {(r["env"], r["algo-IM"]): r for r in md_table(md, "env", "IQM")}
+    assert perf[(E2, "ppo-none")]["mean 95% CI"] == perf[(E2, "ppo-none")]["IQM 95% CI"] == "n/a (1 seed)"
+    assert perf[(E1, "ppo-none")]["mean 95% CI"] == "n/a (2 seeds)"
+    assert "[213.00, 213.00]" not in md and "[0.00, 0.00]" not in md
+    rows = {(r[0], r[1]): r for r in doc["tables"]["performance"]["rows"]}
+    assert rows[(E2, "ppo-none")][3:] == [213.0, None, None, 213.0, None, None]
+    # with one seed the higher score is not called better
+    assert (
+        "On Acrobot-v1, ppo-none has the highest IQM (213.00), ahead of dqn-none (100.00); ppo-none's final "
+        "return minus dqn-none's, paired by seed, is +113.00 (1 seed, no interval): with 1 seed there is no "
+        "interval (it needs 3), so the data cannot tell which is better."
+    ) in md
+    assert "so the data cannot tell whether the two learners respond differently" in md
+    # what each statistic needs, in the header
+    assert "differs from the mean only from 4 seeds" in md and "needs at least 3 seeds" in md
+    # the confound of one algorithm per kind
+    assert (
+        'With one algorithm of each kind (ppo on-policy, dqn off-policy), "on- vs off-policy" is confounded with the algorithm'
+        in md
+    )
+
+
+def test_params_variants_pair_with_their_own_twin(small) -> None:
+    (row,) = [r for r in small["doc"]["effects"] if r["env"] == "MountainCar-v0"]
+    assert (row["variant"], row["baseline"], row["params"]) == (
+        "ppo-fake-gamma=0.9",
+        "ppo-none-gamma=0.9",
+        {"algo.gamma": 0.9},
+    )
+    assert row["effect"] == pytest.approx(2.0) and row["seeds"] == 3
+    with quick_report():
+        assert (row["ci_low"], row["ci_high"]) == pytest.approx(
+            stats.bootstrap_mean(np.array([1.0, 2.0, 3.0]))
+        )

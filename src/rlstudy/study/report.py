@@ -1,21 +1,28 @@
 """A study's report: report.md with PNGs beside it, a self-contained report.html (figures embedded
-as base64) and report.json (every number of every table), read only from the study folder.
+as base64) and report.json (every number behind every table, as numbers), read only from the study
+folder.
 
-Statistics go through rliable (Agarwal et al. 2021, "Deep RL at the edge of the statistical
-precipice", https://arxiv.org/abs/2108.13264): interquartile mean (IQM) and mean of the final
-evaluation over seeds with 95% stratified bootstrap intervals, and the probability of improvement of
-each intrinsic method over ``none``. Sections follow the questions a study asks:
+This module loads the cells, assembles the tables and writes the sentences from the numbers, and
+renders Markdown, HTML and JSON; the statistics are in ``rlstudy.study.stats`` (seed-paired effects
+and interactions with bootstrap intervals, rliable's IQM, mean and probability of improvement, ties,
+Jensen-Shannon divergences and their noise floor) and the drawing in ``rlstudy.study.figures``.
+
+Sections follow the questions a study asks:
 
 1. reward signal: extrinsic (and intrinsic) return per training episode, mean over seeds with a
    min-max band;
-2. performance: final evaluation per (algorithm, IM) per env, learning curves (IQM of the periodic
-   evaluations with 95% bands), probability of improvement, published reference scores;
+2. performance: final evaluation per (algorithm, IM) per env (mean and IQM over seeds), learning
+   curves (IQM of the periodic evaluations), probability of improvement over ``none``, published
+   reference scores;
 3. behaviour: the final evaluations' action distributions, action entropy, the Jensen-Shannon
-   divergence of each IM cell's actions from its no-IM twin (same env, algorithm and seed), rooms
-   visited (Montezuma's Revenge) and distinct states (small envs);
-4. on- vs off-policy: the change each IM method makes to each algorithm, side by side;
-then loss curves, cost (wall time, steps per second) and failed cells. The sentences are written from
-the numbers (which is higher, whether intervals overlap); none is fixed in advance.
+   divergence of each IM variant's actions from its no-IM twin (same env, algorithm, params and seed)
+   beside the divergence between seeds of the twin itself (the noise floor), rooms visited
+   (Montezuma's Revenge) and distinct states (small envs);
+4. on- vs off-policy: the seed-paired effect of each IM method on each algorithm, and the interaction
+   (effect on an on-policy learner minus effect on an off-policy one), per env and over envs;
+then loss curves, cost (wall time, steps per second) and failed cells. Intervals are shown from
+``stats.MIN_SEEDS_FOR_INTERVAL`` seeds; a sentence calls a difference positive or negative only when
+its interval excludes zero, and says so when the data cannot tell. None is fixed in advance.
 """
 
 from __future__ import annotations
@@ -32,11 +39,13 @@ import numpy as np
 
 from rlstudy.errors import RLStudyError
 from rlstudy.io.logging import read_csv
+from rlstudy.study import figures, stats
 from rlstudy.study.runner import read_cells, read_status
+from rlstudy.study.stats import Estimate
 
-BOOTSTRAP_REPS = 2000
 CURVE_REPS = 500
-CURVE_BINS = 40
+
+PerSeed = dict[int, float]
 
 
 @dataclass
@@ -89,92 +98,241 @@ def load_cells(study_dir: Path) -> tuple[dict[str, Any], list[CellData]]:
     return meta, cells
 
 
-# --- statistics (rliable) ----------------------------------------------------------------------
-def _rng() -> np.random.RandomState:
-    return np.random.RandomState(0)
+# --- the study's numbers -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Variant:
+    """A grid point within an env: ``ALGO-IM`` plus any params suffix (``-lr=0.001``)."""
+
+    name: str
+    algo: str
+    im: str
+    params: str
+    param_values: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def twin(self) -> str:
+        """The same algorithm and params without intrinsic motivation."""
+        return f"{self.algo}-none{self.params}"
+
+    @property
+    def kind(self) -> str | None:
+        from rlstudy.algos import ALGORITHMS
+
+        if self.algo not in ALGORITHMS:
+            return None
+        return "on-policy" if ALGORITHMS[self.algo].on_policy else "off-policy"
 
 
-def _quiet(fn: Any) -> Any:
-    """arch (behind rliable) warns that RandomState seeding is deprecated; rliable passes one."""
-    import functools
-    import warnings
-
-    @functools.wraps(fn)
-    def wrapped(*args: Any, **kwargs: Any) -> Any:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)
-            return fn(*args, **kwargs)
-
-    return wrapped
+def _variant_of(c: CellData) -> Variant:
+    name = c.variant
+    algo, im = str(c.info.get("algo", "")), str(c.info.get("intrinsic", ""))
+    head = f"{algo}-{im}"
+    if not algo or not name.startswith(head):  # cells.json without the fields: read the name
+        algo, _, rest = name.partition("-")
+        im = rest.partition("-")[0]
+        head = f"{algo}-{im}"
+    params = tuple(sorted((str(k), v) for k, v in (c.info.get("params") or {}).items()))
+    return Variant(name, algo, im, name[len(head) :], params)
 
 
-@_quiet
-def interval(scores: np.ndarray, stat: str) -> tuple[float, float, float]:
-    """(point, low, high): ``stat`` (mean or iqm) of a (runs, tasks) score matrix, 95% stratified
-    bootstrap interval over runs."""
-    from rliable import library as rly
-    from rliable import metrics
+@dataclass
+class StudyData:
+    """Per (env, variant): the finished cells and their per-seed numbers."""
 
-    agg = metrics.aggregate_iqm if stat == "iqm" else metrics.aggregate_mean
-    point, ci = rly.get_interval_estimates(
-        {"x": scores}, lambda s: np.array([agg(s)]), reps=BOOTSTRAP_REPS, random_state=_rng()
-    )
-    return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
+    envs: list[str]
+    variants: dict[str, Variant]
+    cells: dict[str, dict[str, list[CellData]]]
+    final: dict[str, dict[str, PerSeed]]
+    entropy: dict[str, dict[str, PerSeed]]
+    shares: dict[str, dict[str, dict[int, np.ndarray]]]
 
+    @classmethod
+    def of(cls, envs: list[str], done: list[CellData]) -> StudyData:
+        variants: dict[str, Variant] = {}
+        cells: dict[str, dict[str, list[CellData]]] = {e: {} for e in envs}
+        for c in done:  # the variants in the order the study lists them, seeds ascending
+            variants.setdefault(c.variant, _variant_of(c))
+            cells[c.env].setdefault(c.variant, [])
+        for c in sorted(done, key=lambda c: c.seed):
+            cells[c.env][c.variant].append(c)
+        final = {e: {v: _per_seed(g, "mean_return") for v, g in by.items()} for e, by in cells.items()}
+        entropy = {e: {v: _per_seed(g, "action_entropy") for v, g in by.items()} for e, by in cells.items()}
+        shares: dict[str, dict[str, dict[int, np.ndarray]]] = {}
+        for e, by in cells.items():
+            shares[e] = {}
+            for v, g in by.items():
+                keys = sorted({k for c in g for k in (c.final or {}).get("action_counts") or {}}, key=int)
+                per = {}
+                for c in g:
+                    s = stats.action_shares((c.final or {}).get("action_counts") or {}, keys)
+                    if s is not None:
+                        per[c.seed] = s
+                if per:
+                    shares[e][v] = per
+        return cls(envs, variants, cells, final, entropy, shares)
 
-@_quiet
-def improvement(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """P(X > Y) averaged over tasks (columns), with its 95% stratified bootstrap interval."""
-    from rliable import library as rly
-    from rliable import metrics
-
-    point, ci = rly.get_interval_estimates(
-        {"x,y": (x, y)},
-        lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
-        reps=BOOTSTRAP_REPS,
-        random_state=_rng(),
-    )
-    return float(point["x,y"][0]), float(ci["x,y"][0, 0]), float(ci["x,y"][1, 0])
-
-
-@_quiet
-def difference(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """mean(X) - mean(Y) over runs, with a 95% bootstrap interval (runs of X and Y resampled apart)."""
-    from rliable import library as rly
-
-    point, ci = rly.get_interval_estimates(
-        {"d": (x, y)},
-        lambda a, b: np.array([a.mean() - b.mean()]),
-        reps=BOOTSTRAP_REPS,
-        random_state=_rng(),
-    )
-    return float(point["d"][0]), float(ci["d"][0, 0]), float(ci["d"][1, 0])
-
-
-def action_shares(final: dict[str, Any]) -> np.ndarray | None:
-    counts = final.get("action_counts") or {}
-    if not counts:
-        return None
-    v = np.array([float(counts[k]) for k in sorted(counts, key=int)])
-    return v / max(v.sum(), 1.0)
+    def twin_of(self, env: str, variant: str) -> str | None:
+        """The no-IM twin of an IM variant, if the env has it."""
+        v = self.variants[variant]
+        if v.im == "none" or v.twin not in self.cells.get(env, {}):
+            return None
+        return v.twin
 
 
-def js_divergence(p: np.ndarray, q: np.ndarray) -> float:
-    """Jensen-Shannon divergence in nats (0 for equal distributions, at most log 2)."""
-    m = 0.5 * (p + q)
-
-    def kl(a: np.ndarray) -> float:
-        mask = a > 0
-        return float(np.sum(a[mask] * np.log(a[mask] / m[mask])))
-
-    return 0.5 * kl(p) + 0.5 * kl(q)
+def _per_seed(group: list[CellData], key: str) -> PerSeed:
+    out: PerSeed = {}
+    for c in group:
+        value = (c.final or {}).get(key)
+        if value is not None:
+            out[c.seed] = float(value)
+    return out
 
 
-def overlap(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
-    return a[1] <= b[2] and b[1] <= a[2]
+@dataclass(frozen=True)
+class Effect:
+    """The seed-paired effect of an IM variant against its no-IM twin on one env."""
+
+    env: str
+    variant: Variant
+    twin: str
+    estimate: Estimate
+    unpaired: tuple[int, ...]
+
+    def row(self) -> dict[str, Any]:
+        e = self.estimate
+        return {
+            "env": self.env,
+            "algo": self.variant.algo,
+            "im": self.variant.im,
+            "params": dict(self.variant.param_values),
+            "variant": self.variant.name,
+            "baseline": self.twin,
+            "kind": self.variant.kind,
+            "seeds": e.n,
+            "seed_ids": list(e.seeds),
+            "unpaired_seeds": list(self.unpaired),
+            "effect": e.value,
+            "ci_low": e.low,
+            "ci_high": e.high,
+        }
 
 
-# --- the report as blocks, rendered to Markdown and HTML -----------------------------------------
+@dataclass(frozen=True)
+class Interaction:
+    """(effect of IM on the on-policy learner) - (effect on the off-policy one), seed-paired."""
+
+    env: str  # an env id, or "all": per seed the mean over envs
+    on: Variant
+    off: Variant
+    estimate: Estimate
+
+    def row(self) -> dict[str, Any]:
+        e = self.estimate
+        return {
+            "env": self.env,
+            "on": self.on.algo,
+            "off": self.off.algo,
+            "im": self.on.im,
+            "params": dict(self.on.param_values),
+            "seeds": e.n,
+            "seed_ids": list(e.seeds),
+            "effect": e.value,
+            "ci_low": e.low,
+            "ci_high": e.high,
+        }
+
+
+def effects(data: StudyData) -> list[Effect]:
+    """One per env x IM variant (algorithm, IM method, params) with a no-IM twin: final return."""
+    out = []
+    for env in data.envs:
+        for name in data.cells[env]:
+            twin = data.twin_of(env, name)
+            if twin is None:
+                continue
+            x, y = data.final[env][name], data.final[env][twin]
+            unpaired = tuple(sorted(set(x) ^ set(y)))
+            out.append(Effect(env, data.variants[name], twin, stats.paired_effect(x, y), unpaired))
+    return out
+
+
+def interactions(data: StudyData) -> list[Interaction]:
+    """Per env, then over envs ("all"), one per (on-policy, off-policy) pair of algorithms run with the
+    same IM method and params, each with its no-IM twin."""
+    per_env: dict[tuple[str, str], dict[str, dict[int, float]]] = {}
+    pairs: dict[tuple[str, str], tuple[Variant, Variant]] = {}
+    out = []
+    for env in data.envs:
+        with_twin = [data.variants[v] for v in data.cells[env] if data.twin_of(env, v) is not None]
+        for on in (v for v in with_twin if v.kind == "on-policy"):
+            for off in (v for v in with_twin if v.kind == "off-policy"):
+                if (on.im, on.params) != (off.im, off.params):
+                    continue
+                f = data.final[env]
+                diffs = stats.interaction_differences(f[on.name], f[on.twin], f[off.name], f[off.twin])
+                out.append(Interaction(env, on, off, stats.seed_mean(diffs)))
+                per_env.setdefault((on.name, off.name), {})[env] = diffs
+                pairs[(on.name, off.name)] = (on, off)
+    for key, by_env in per_env.items():
+        on, off = pairs[key]
+        out.append(Interaction("all", on, off, stats.across_tasks(by_env)))
+    return out
+
+
+# --- the report as blocks, rendered to Markdown, HTML and JSON -----------------------------------
+@dataclass(frozen=True)
+class Num:
+    """A number shown with ``digits`` decimals; in report.json the number itself."""
+
+    value: float | int | None
+    digits: int = 2
+
+
+@dataclass(frozen=True)
+class CI:
+    """An interval cell: ``[low, high]``, or n/a with the seed count where there is none; in
+    report.json two columns, ``<header> low`` and ``<header> high``."""
+
+    estimate: Estimate
+    digits: int = 2
+
+
+def ci_text(e: Estimate, digits: int = 2) -> str:
+    if e.low is None or e.high is None:
+        return f"n/a ({stats.no_interval_reason(e.n)})"
+    return f"[{e.low:.{digits}f}, {e.high:.{digits}f}]"
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, CI):
+        return ci_text(v.estimate, v.digits)
+    if isinstance(v, Num):
+        v, digits = v.value, v.digits
+        if v is None:
+            return "-"
+        return "nan" if isinstance(v, float) and math.isnan(v) else f"{v:.{digits}f}"
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.2f}"
+    return str(v)
+
+
+def _number(v: Any) -> Any:
+    """A JSON-ready value: numbers as numbers (nan and inf as null), containers recursively."""
+    if isinstance(v, Num):
+        v = v.value
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {str(k): _number(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_number(x) for x in v]
+    return v
+
+
 @dataclass
 class Report:
     blocks: list[tuple[Any, ...]] = field(default_factory=list)
@@ -188,7 +346,23 @@ class Report:
         self.blocks.append(("p", text))
 
     def table(self, key: str, headers: list[str], rows: list[list[Any]]) -> None:
-        self.tables[key] = {"headers": headers, "rows": rows}
+        """Rows of str, int, Num, CI or None. report.json gets the numbers under the same headers, each
+        CI column split into ``<header> low`` and ``<header> high``."""
+        is_ci = [any(isinstance(r[j], CI) for r in rows) for j in range(len(headers))]
+        json_headers: list[str] = []
+        for h, ci in zip(headers, is_ci, strict=True):
+            json_headers += [f"{h.strip()} low", f"{h.strip()} high"] if ci else [h]
+        json_rows = []
+        for r in rows:
+            out: list[Any] = []
+            for v, ci in zip(r, is_ci, strict=True):
+                if ci:
+                    e = v.estimate if isinstance(v, CI) else Estimate(None)
+                    out += [_number(e.low), _number(e.high)]
+                else:
+                    out.append(_number(v))
+            json_rows.append(out)
+        self.tables[key] = {"headers": json_headers, "rows": json_rows}
         self.blocks.append(("table", headers, [[_cell(v) for v in r] for r in rows]))
 
     def img(self, path: Path, caption: str) -> None:
@@ -242,61 +416,39 @@ class Report:
         )
 
 
-def _cell(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.2f}"
-    if isinstance(v, tuple):  # (value, digits)
-        return "-" if v[0] is None else f"{v[0]:.{v[1]}f}"
-    return str(v)
+# --- words -------------------------------------------------------------------------------------
+def names(items: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
-def _ci(t: tuple[float, float, float], digits: int = 2) -> str:
-    return f"[{t[1]:.{digits}f}, {t[2]:.{digits}f}]"
+def seeds_text(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
 
 
-# --- figures -----------------------------------------------------------------------------------
-def _binned(cells: list[CellData], column: str, rows_of: str, budget: int) -> tuple[np.ndarray, np.ndarray]:
-    """(bin centres, matrix seeds x bins) of ``column`` averaged within each step bin (nan if empty)."""
-    edges = np.linspace(0, budget, CURVE_BINS + 1)
-    mat = np.full((len(cells), CURVE_BINS), np.nan)
-    for i, c in enumerate(cells):
-        rows = getattr(c, rows_of)
-        if not rows or column not in rows[0]:
-            continue
-        steps = np.array([float(r["global_step"]) for r in rows])
-        vals = np.array([float(r[column]) if r[column] not in ("", None) else np.nan for r in rows])
-        idx = np.clip(np.digitize(steps, edges) - 1, 0, CURVE_BINS - 1)
-        for b in range(CURVE_BINS):
-            sel = vals[idx == b]
-            if sel.size:
-                mat[i, b] = np.nanmean(sel)
-    return 0.5 * (edges[1:] + edges[:-1]), mat
+def _with_ci(e: Estimate, digits: int = 2, sign: bool = True, unit: str = "") -> str:
+    """``+1.23 (95% CI [0.50, 2.00], 5 seeds)``, or ``+1.23 (2 seeds, no interval)``."""
+    assert e.value is not None
+    value = (f"{e.value:+.{digits}f}" if sign else f"{e.value:.{digits}f}") + (f" {unit}" if unit else "")
+    if not e.has_interval:
+        return f"{value} ({seeds_text(e.n)}, no interval)"
+    return f"{value} (95% CI {ci_text(e, digits)}, {seeds_text(e.n)})"
 
 
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+def _value_ci(e: Estimate, digits: int = 2) -> str:
+    """``1.23, 95% CI [0.50, 2.00]``, or just ``1.23`` without an interval."""
+    assert e.value is not None
+    return f"{e.value:.{digits}f}" + (f", 95% CI {ci_text(e, digits)}" if e.has_interval else "")
 
 
-def _band(ax: Any, x: np.ndarray, mat: np.ndarray, label: str, color: str | None = None) -> None:
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean = np.nanmean(mat, axis=0)
-        lo, hi = np.nanmin(mat, axis=0), np.nanmax(mat, axis=0)
-    ok = ~np.isnan(mean)
-    if not ok.any():
-        return
-    (line,) = ax.plot(x[ok], mean[ok], label=label, color=color)
-    if mat.shape[0] > 1:
-        ax.fill_between(x[ok], lo[ok], hi[ok], alpha=0.2, color=line.get_color())
+def cannot_tell(e: Estimate, what: str, ref: str = "zero") -> str:
+    """The clause for an estimate whose interval does not settle ``what``."""
+    if not e.has_interval:
+        return (
+            f"with {seeds_text(e.n)} there is no interval (it needs {stats.MIN_SEEDS_FOR_INTERVAL}), "
+            f"so the data cannot tell {what}"
+        )
+    return f"the interval includes {ref}, so the data cannot tell {what}"
 
 
 # --- the report --------------------------------------------------------------------------------
@@ -326,33 +478,75 @@ def write_report(study_dir: str | Path, out: str | Path | None = None) -> list[P
         states[s] = states.get(s, 0) + 1
     rep.p(
         f"{len(cells)} cells ({', '.join(f'{v} {k}' for k, v in sorted(states.items()))}); scale "
-        f"{spec.get('scale', 1)}; evaluation: {_protocol(spec)}. Statistics over seeds: IQM and mean "
-        "with 95% stratified bootstrap intervals (rliable)."
+        f"{spec.get('scale', 1)}; evaluation: {_protocol(spec)}."
     )
+    rep.p(_statistics_note())
     envs = list(dict.fromkeys(c.env for c in cells))
     done = [c for c in cells if c.done]
-    _reward_signal(rep, dest, envs, done)
-    perf = _performance(rep, dest, envs, done, spec)
-    _behaviour(rep, dest, envs, done)
-    _on_off_policy(rep, envs, done, perf)
-    _losses(rep, dest, envs, done)
+    data = StudyData.of(envs, done)
+    colours = figures.variant_colours(data.variants)
+    js = _js_scores(data)
+    _reward_signal(rep, dest, data, colours)
+    _performance(rep, dest, data, spec, colours)
+    _behaviour(rep, dest, data, js, colours)
+    found = effects(data)
+    inter = interactions(data)
+    _on_off_policy(rep, data, found, inter)
+    _losses(rep, dest, data, colours)
     _cost(rep, cells)
     _failed(rep, cells)
     md = dest / "report.md"
     md.write_text(rep.markdown())
     page = dest / "report.html"
     page.write_text(rep.html(f"Study {name}"))
-    data = dest / "report.json"
-    data.write_text(json.dumps(rep.tables, indent=1, default=_json_default))
-    return [md, page, data, *rep.figures]
+    path = dest / "report.json"
+    doc = {
+        "study": name,
+        "cells": {"total": len(cells), "states": states},
+        "statistics": {
+            "confidence": stats.CONFIDENCE,
+            "bootstrap_reps": stats.BOOTSTRAP_REPS,
+            "bootstrap_seed": stats.BOOTSTRAP_SEED,
+            "min_seeds_for_interval": stats.MIN_SEEDS_FOR_INTERVAL,
+            "iqm_differs_from_mean_from_seeds": stats.IQM_MIN_SEEDS,
+            "tie_rel_tol": stats.TIE_REL_TOL,
+        },
+        "tables": rep.tables,
+        "scores": {
+            "final_return": _scores_json(data.final),
+            "action_entropy": _scores_json(data.entropy),
+            "js_from_twin": _scores_json(js),
+        },
+        "effects": [e.row() for e in found],
+        "interaction": [i.row() for i in inter],
+    }
+    path.write_text(json.dumps(_number(doc), indent=1, allow_nan=False))
+    return [md, page, path, *rep.figures]
 
 
-def _json_default(v: Any) -> Any:
-    if isinstance(v, tuple):
-        return v[0]
-    if isinstance(v, np.generic):
-        return v.item()
-    raise TypeError(type(v))
+def _scores_json(scores: dict[str, dict[str, PerSeed]]) -> dict[str, Any]:
+    return {
+        env: {v: {str(s): x for s, x in sorted(d.items())} for v, d in by.items() if d}
+        for env, by in scores.items()
+    }
+
+
+def _statistics_note() -> str:
+    n = stats.MIN_SEEDS_FOR_INTERVAL
+    return (
+        "How to read the statistics. A cell's score is its final evaluation's mean return; statistics "
+        "are over seeds. The IQM (interquartile mean) drops the lowest and highest quarter of the seeds, "
+        f"so it differs from the mean only from {stats.IQM_MIN_SEEDS} seeds (with fewer it is the mean). "
+        "Mean, IQM and probability of improvement come with rliable's 95% stratified bootstrap "
+        f"intervals; every interval needs at least {n} seeds and shows n/a below that (one or two runs "
+        "give no 95% interval). An IM effect is paired by seed: the mean over the seeds both variants "
+        "have of (score with IM - score of the same algorithm, params and seed without), with a 95% "
+        f"percentile bootstrap interval of that mean ({stats.BOOTSTRAP_REPS} resamples, fixed seed); "
+        "the on- vs off-policy interaction is, per seed, the effect on the on-policy learner minus the "
+        "effect on the off-policy one, bootstrapped the same way. A sentence says one variant beats "
+        "another, or that IM helps or hurts, only when the paired interval excludes zero, and says the "
+        "data cannot tell otherwise. Values within a relative 1e-9 of each other are ties."
+    )
 
 
 def _read_spec(folder: Path) -> dict[str, Any]:
@@ -368,48 +562,25 @@ def _protocol(spec: dict[str, Any]) -> str:
     return f"{ev.get('episodes', '?')} episodes of {kind} actions at the end of training, every cell alike"
 
 
-def _groups(cells: list[CellData], env: str) -> dict[str, list[CellData]]:
-    out: dict[str, list[CellData]] = {}
-    for c in sorted((c for c in cells if c.env == env), key=lambda c: c.seed):
-        out.setdefault(c.variant, []).append(c)
-    return out
-
-
-def _final_scores(group: list[CellData]) -> np.ndarray:
-    return np.array([[float(c.final["mean_return"])] for c in group if c.final is not None])
-
-
-def _reward_signal(rep: Report, dest: Path, envs: list[str], done: list[CellData]) -> None:
+def _reward_signal(rep: Report, dest: Path, data: StudyData, colours: dict[str, str]) -> None:
     rep.h(2, "1. Reward signal")
-    plt = _plt()
-    for k, env in enumerate(envs):
-        groups = _groups(done, env)
+    for k, env in enumerate(data.envs):
+        groups = data.cells[env]
         if not groups:
             continue
-        intrinsic = any(g[0].episodes and "intrinsic_return" in g[0].episodes[0] for g in groups.values())
-        fig, axes = plt.subplots(
-            1, 2 if intrinsic else 1, figsize=(11 if intrinsic else 7, 3.6), squeeze=False
-        )
+        extrinsic, intrinsic = {}, {}
         sentences = []
-        for i, (variant, group) in enumerate(groups.items()):
+        has_intrinsic = any(g[0].episodes and "intrinsic_return" in g[0].episodes[0] for g in groups.values())
+        for variant, group in groups.items():
             budget = int(group[0].info["steps"])
-            x, mat = _binned(group, "return", "episodes", budget)
-            _band(axes[0, 0], x, mat, variant, f"C{i % 10}")
-            last = _last_value(mat)
+            extrinsic[variant] = figures.binned([c.episodes for c in group], "return", budget)
+            last = figures.last_value(extrinsic[variant][1])
             if last is not None:
                 sentences.append(f"{variant} {last:.2f}")
-            if intrinsic:
-                xi, mi = _binned(group, "intrinsic_return", "episodes", budget)
-                _band(axes[0, 1], xi, mi, variant, f"C{i % 10}")
-        axes[0, 0].set(title=f"{env}: extrinsic return per training episode", xlabel="env steps")
-        axes[0, 0].legend(fontsize=7)
-        if intrinsic:
-            axes[0, 1].set(title="intrinsic return per training episode", xlabel="env steps")
-            axes[0, 1].legend(fontsize=7)
-        fig.tight_layout()
-        path = dest / f"reward_signal_{k}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
+            if has_intrinsic:
+                intrinsic[variant] = figures.binned([c.episodes for c in group], "intrinsic_return", budget)
+        fig = figures.draw_reward_signal(env, extrinsic, intrinsic if has_intrinsic else None, colours)
+        path = figures.save(fig, dest / f"reward_signal_{k}.png")
         rep.img(path, f"{env}: training episode returns, mean over seeds, band min to max")
         if sentences:
             rep.p(
@@ -419,46 +590,27 @@ def _reward_signal(rep: Report, dest: Path, envs: list[str], done: list[CellData
             )
 
 
-def _last_value(mat: np.ndarray) -> float | None:
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean = np.nanmean(mat, axis=0)
-    ok = np.flatnonzero(~np.isnan(mean))
-    return float(mean[ok[-1]]) if ok.size else None
-
-
 def _performance(
-    rep: Report, dest: Path, envs: list[str], done: list[CellData], spec: dict[str, Any]
-) -> dict[tuple[str, str], dict[str, Any]]:
+    rep: Report, dest: Path, data: StudyData, spec: dict[str, Any], colours: dict[str, str]
+) -> None:
     rep.h(2, "2. Performance")
     rep.p("Final evaluation return per seed (the mean over the protocol's episodes), summarised over seeds.")
-    perf: dict[tuple[str, str], dict[str, Any]] = {}
+    iqms: dict[tuple[str, str], Estimate] = {}
+    means: dict[tuple[str, str], Estimate] = {}
     rows: list[list[Any]] = []
-    for env in envs:
-        for variant, group in _groups(done, env).items():
-            scores = _final_scores(group)
-            iqm, mean = interval(scores, "iqm"), interval(scores, "mean")
-            perf[(env, variant)] = {"scores": scores, "iqm": iqm, "mean": mean, "group": group}
-            rows.append([env, variant, len(scores), (mean[0], 2), _ci(mean), (iqm[0], 2), _ci(iqm)])
+    for env in data.envs:
+        for variant, scores in data.final[env].items():
+            mat = np.array([[v] for _, v in sorted(scores.items())])
+            iqm, mean = stats.interval(mat, "iqm"), stats.interval(mat, "mean")
+            iqms[(env, variant)], means[(env, variant)] = iqm, mean
+            rows.append([env, variant, len(scores), Num(mean.value), CI(mean), Num(iqm.value), CI(iqm)])
     rep.table("performance", ["env", "algo-IM", "seeds", "mean", "mean 95% CI", "IQM", "IQM 95% CI"], rows)
-    for env in envs:
-        ranked = sorted(((v, d) for (e, v), d in perf.items() if e == env), key=lambda t: -t[1]["iqm"][0])
-        if len(ranked) >= 2:
-            (a, da), (b, db) = ranked[0], ranked[1]
-            rep.p(
-                f"On {env}, {a} has the highest IQM ({da['iqm'][0]:.2f}, 95% CI {_ci(da['iqm'])}), "
-                f"ahead of {b} ({db['iqm'][0]:.2f}, {_ci(db['iqm'])}); "
-                + (
-                    "with one seed there is no interval to compare."
-                    if min(len(da["scores"]), len(db["scores"])) < 2
-                    else "their intervals "
-                    + ("overlap." if overlap(da["iqm"], db["iqm"]) else "do not overlap.")
-                )
-            )
-    _learning_curves(rep, dest, envs, done, spec)
-    _improvement(rep, envs, done)
+    for env in data.envs:
+        sentence = _ranking_sentence(env, data, {v: e for (e_, v), e in iqms.items() if e_ == env})
+        if sentence:
+            rep.p(sentence)
+    _learning_curves(rep, dest, data, spec, colours)
+    _improvement(rep, data)
     refs = spec.get("references") or []
     if refs:
         rep.h(3, "Published reference scores")
@@ -469,10 +621,10 @@ def _performance(
                 [
                     r["env"],
                     r.get("algo") or "-",
-                    (float(r["score"]), 1),
+                    Num(float(r["score"]), 1),
                     f"{int(r['frames']):,d}",
                     r["source"],
-                    _best_mean(perf, r["env"], r.get("algo")),
+                    Num(_best_mean(means, r["env"], r.get("algo"))),
                 ]
                 for r in refs
             ],
@@ -481,115 +633,139 @@ def _performance(
             "Reference scores come from their sources' own budgets (frames as they count them), "
             "drawn beside this study's curves and labelled by budget; this study's budgets are in the cost table."
         )
-    return perf
 
 
-def _best_mean(perf: dict[tuple[str, str], dict[str, Any]], env: str, algo: str | None) -> Any:
+def _ranking_sentence(env: str, data: StudyData, iqm: dict[str, Estimate]) -> str | None:
+    """Which variant has the highest IQM on ``env`` (ties said as ties), and whether the seed-paired
+    difference from the runner-up settles that it is better."""
+    valued = [(v, e.value) for v, e in iqm.items() if e.value is not None]
+    if len(valued) < 2:
+        return None
+    groups = stats.rank(valued)
+    top = groups[0]
+    if len(top) == len(valued):
+        every = "tie" if len(top) == 2 else "all tie"
+        return f"On {env}, {names([v for v, _ in top])} {every} with an IQM of {top[0][1]:.2f}."
+    if len(top) > 1:
+        return (
+            f"On {env}, {names([v for v, _ in top])} tie for the highest IQM ({top[0][1]:.2f}), ahead of "
+            f"{names([v for v, _ in groups[1]])} ({groups[1][0][1]:.2f})."
+        )
+    a, b = top[0][0], groups[1][0][0]
+    runners = names([v for v, _ in groups[1]])
+    tie_note = " (tied)" if len(groups[1]) > 1 else ""
+    head = (
+        f"On {env}, {a} has the highest IQM ({_value_ci(iqm[a])}), ahead of "
+        f"{runners}{tie_note} ({_value_ci(iqm[b])})"
+    )
+    e = stats.paired_effect(data.final[env][a], data.final[env][b])
+    if e.value is None:
+        return head + f"; {a} and {b} share no seed, so the data cannot tell which is better."
+    diff = f"; {a}'s final return minus {b}'s, paired by seed, is {_with_ci(e)}"
+    side = e.side()
+    if side == 1:
+        return head + diff + f": the interval excludes zero, {a} is better."
+    if side == -1:
+        return (
+            head + diff + ": below zero, so IQM and mean disagree and the data cannot tell which is better."
+        )
+    return head + diff + ": " + cannot_tell(e, "which is better") + "."
+
+
+def _best_mean(means: dict[tuple[str, str], Estimate], env: str, algo: str | None) -> float | None:
     vals = [
-        d["mean"][0] for (e, v), d in perf.items() if e == env and (algo is None or v.startswith(f"{algo}-"))
+        e.value
+        for (en, v), e in means.items()
+        if en == env and e.value is not None and (algo is None or v.startswith(f"{algo}-"))
     ]
-    return (max(vals), 2) if vals else None
+    return max(vals) if vals else None
 
 
-@_quiet
 def _learning_curves(
-    rep: Report, dest: Path, envs: list[str], done: list[CellData], spec: dict[str, Any]
+    rep: Report, dest: Path, data: StudyData, spec: dict[str, Any], colours: dict[str, str]
 ) -> None:
-    from rliable import library as rly
-    from rliable import metrics
-
-    plt = _plt()
     refs = spec.get("references") or []
-    for k, env in enumerate(envs):
-        groups = _groups(done, env)
-        if not groups:
-            continue
-        fig, ax = plt.subplots(figsize=(7, 3.8))
-        drawn = False
-        for variant, group in groups.items():
+    for k, env in enumerate(data.envs):
+        curves: dict[str, figures.Curve] = {}
+        for variant, group in data.cells[env].items():
             steps = [{int(r["global_step"]) for r in c.evals} for c in group]
             common = sorted(set.intersection(*steps)) if steps and all(steps) else []
             if not common:
                 continue
             by_step = [{int(r["global_step"]): float(r["mean_return"]) for r in c.evals} for c in group]
-            mat = np.array([[[d[s] for s in common]] for d in by_step])  # (seeds, 1 task, points)
-            point, ci = rly.get_interval_estimates(
-                {"v": mat},
-                lambda m: np.array([metrics.aggregate_iqm(m[..., j]) for j in range(m.shape[-1])]),
-                reps=CURVE_REPS,
-                random_state=_rng(),
-            )
-            (line,) = ax.plot(common, point["v"], marker="o", ms=3, label=variant)
-            ax.fill_between(common, ci["v"][0], ci["v"][1], alpha=0.2, color=line.get_color())
-            drawn = True
-        for r in refs:
-            if r["env"] == env:
-                label = f"{r.get('algo') or ''} {r['source'].split(',')[0]} ({int(r['frames']):,d} frames)"
-                ax.axhline(float(r["score"]), ls="--", lw=1, color="grey")
-                ax.annotate(label, (0, float(r["score"])), fontsize=6, color="grey", va="bottom")
-        if not drawn:
-            plt.close(fig)
+            mat = np.array([[d[s] for s in common] for d in by_step])  # (seeds, points)
+            point, low, high = stats.curve(mat, CURVE_REPS)
+            curves[variant] = figures.Curve(common, point, low, high)
+        if not curves:
             continue
-        ax.set(
-            title=f"{env}: periodic evaluation (IQM over seeds, 95% CI)", xlabel="env steps", ylabel="return"
+        marks = [
+            figures.Reference(
+                f"{r.get('algo') or ''} {str(r['source']).split(',')[0]} ({int(r['frames']):,d} frames)".strip(),
+                float(r["score"]),
+            )
+            for r in refs
+            if r["env"] == env
+        ]
+        fig, _ = figures.draw_learning_curves(env, curves, marks, colours)
+        path = figures.save(fig, dest / f"learning_curves_{k}.png")
+        banded = [v for v, c in curves.items() if c.low is not None]
+        rep.img(
+            path,
+            f"{env}: learning curves from the periodic evaluations (IQM over seeds"
+            + ("; bands: 95% CI" if banded else "")
+            + f"; no band under {stats.MIN_SEEDS_FOR_INTERVAL} seeds); published references dashed, or "
+            "as arrows at the edge when outside the study's range",
         )
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = dest / f"learning_curves_{k}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        rep.img(path, f"{env}: learning curves from the periodic evaluations; dashed: published references")
 
 
-def _split(variant: str) -> tuple[str, str]:
-    algo, _, im = variant.partition("-")
-    return algo, im
-
-
-def _improvement(rep: Report, envs: list[str], done: list[CellData]) -> None:
-    """P(IM > none) per algorithm over the envs as tasks (seeds present in both, every env)."""
+def _improvement(rep: Report, data: StudyData) -> None:
+    """P(IM > none) per IM variant over the envs as tasks (seeds present in both, every env)."""
     rows: list[list[Any]] = []
     sentences: list[str] = []
-    variants = sorted({c.variant for c in done})
-    for variant in variants:
-        algo, im = _split(variant)
-        if im.split("-")[0] == "none":
+    for name, v in data.variants.items():
+        if v.im == "none":
             continue
-        twin = "none" + im[len(im.split("-")[0]) :]
-        base = f"{algo}-{twin}"
         xs, ys = [], []
-        for env in envs:
-            g = _groups(done, env)
-            if variant in g and base in g:
-                seeds = sorted({c.seed for c in g[variant]} & {c.seed for c in g[base]})
-                xs.append([_score(g[variant], s) for s in seeds])
-                ys.append([_score(g[base], s) for s in seeds])
+        for env in data.envs:
+            twin = data.twin_of(env, name) if name in data.cells[env] else None
+            if twin is None:
+                continue
+            x, y = data.final[env][name], data.final[env][twin]
+            seeds = sorted(set(x) & set(y))
+            xs.append([x[s] for s in seeds])
+            ys.append([y[s] for s in seeds])
         n = min((len(x) for x in xs), default=0)
-        if not xs or n == 0:
+        if n == 0:
             continue
-        x = np.array([col[:n] for col in xs]).T
-        y = np.array([col[:n] for col in ys]).T
-        p = improvement(x, y)
-        rows.append([algo, im, len(xs), n, (p[0], 3), _ci(p, 3)])
-        side = "above" if p[1] > 0.5 else "below" if p[2] < 0.5 else "around"
-        head = f"For {algo}, P({im} > none) = {p[0]:.3f} (95% CI {_ci(p, 3)}) over {len(xs)} env(s)"
-        if n < 2:
-            sentences.append(head + "; with one seed there is no interval to compare.")
-            continue
-        sentences.append(
-            head
-            + ": the interval "
-            + (
-                "lies above 0.5."
-                if side == "above"
-                else "lies below 0.5."
-                if side == "below"
-                else "includes 0.5."
+        p = stats.improvement(np.array([c[:n] for c in xs]).T, np.array([c[:n] for c in ys]).T)
+        assert p.value is not None
+        label = v.im + v.params
+        rows.append([v.algo, label, len(xs), n, Num(p.value, 3), CI(p, 3)])
+        head = f"For {v.algo}, P({label} > none) = {p.value:.3f}"
+        side = p.side(0.5)
+        if side is None:
+            sentences.append(
+                head + f" over {len(xs)} env(s); " + cannot_tell(p, f"whether {label} helps or hurts") + "."
             )
-        )
+        elif side == 0:
+            sentences.append(
+                head
+                + f" (95% CI {ci_text(p, 3)}) over {len(xs)} env(s): "
+                + cannot_tell(p, f"whether {label} helps or hurts", "0.5")
+                + "."
+            )
+        else:
+            sentences.append(
+                head + f" (95% CI {ci_text(p, 3)}) over {len(xs)} env(s): the interval lies "
+                f"{'above' if side == 1 else 'below'} 0.5."
+            )
     rep.h(3, "Probability of improvement over no intrinsic motivation")
     if rows:
         rep.table("improvement", ["algo", "IM", "envs", "seeds", "P(IM > none)", "95% CI"], rows)
+        rep.p(
+            "P(X > Y) is the share of (X seed, Y seed) pairs, over all pairs, in which X scores higher (ties "
+            "count one half), averaged over envs: 0.5 means neither tends to score higher."
+        )
         for s in sentences:
             rep.p(s)
     else:
@@ -598,66 +774,74 @@ def _improvement(rep: Report, envs: list[str], done: list[CellData]) -> None:
         )
 
 
-def _score(group: list[CellData], seed: int) -> float:
-    c = next(c for c in group if c.seed == seed)
-    assert c.final is not None
-    return float(c.final["mean_return"])
+def _js_scores(data: StudyData) -> dict[str, dict[str, PerSeed]]:
+    """Per env, IM variant and seed: the JS divergence of its actions from the same seed's no-IM twin."""
+    out: dict[str, dict[str, PerSeed]] = {}
+    for env in data.envs:
+        out[env] = {}
+        for name, per in data.shares[env].items():
+            twin = data.twin_of(env, name)
+            if twin is None or twin not in data.shares[env]:
+                continue
+            other = data.shares[env][twin]
+            out[env][name] = {
+                s: stats.js_divergence(per[s], other[s])
+                for s in sorted(set(per) & set(other))
+                if len(per[s]) == len(other[s])
+            }
+    return out
 
 
-def _behaviour(rep: Report, dest: Path, envs: list[str], done: list[CellData]) -> None:
+def _behaviour(
+    rep: Report, dest: Path, data: StudyData, js_all: dict[str, dict[str, PerSeed]], colours: dict[str, str]
+) -> None:
     rep.h(2, "3. Behaviour")
-    plt = _plt()
     rows: list[list[Any]] = []
-    for k, env in enumerate(envs):
-        groups = _groups(done, env)
-        discrete = {v: g for v, g in groups.items() if g[0].final and g[0].final.get("action_counts")}
-        if discrete:
-            n = len(discrete)
-            fig, axes = plt.subplots(1, n, figsize=(max(4.0, 2.6 * n), 3.2), squeeze=False, sharey=True)
-            for j, (variant, group) in enumerate(discrete.items()):
-                per_seed = [action_shares(c.final) for c in group if c.final]
-                shares = np.mean([a for a in per_seed if a is not None], axis=0)
-                names = group[0].final.get("action_names") if group[0].final else None
-                labels = (
-                    names if names and len(names) == len(shares) else [str(i) for i in range(len(shares))]
-                )
-                axes[0, j].bar(range(len(shares)), shares)
-                axes[0, j].set_xticks(range(len(shares)), labels, rotation=60, fontsize=6)
-                axes[0, j].set_title(variant, fontsize=8)
-            axes[0, 0].set_ylabel("share of actions")
-            fig.suptitle(f"{env}: final-evaluation action distributions (mean over seeds)", fontsize=9)
-            fig.tight_layout()
-            path = dest / f"actions_{k}.png"
-            fig.savefig(path, dpi=90)
-            plt.close(fig)
+    sentences: list[str] = []
+    for k, env in enumerate(data.envs):
+        groups = data.cells[env]
+        bars = {}
+        for variant, per in data.shares[env].items():
+            values = np.mean(list(per.values()), axis=0)
+            first = groups[variant][0].final or {}
+            labels = first.get("action_names")
+            if not labels or len(labels) != len(values):
+                labels = [str(i) for i in range(len(values))]
+            bars[variant] = (values, list(labels))
+        if bars:
+            fig = figures.draw_actions(env, bars, colours)
+            path = figures.save(fig, dest / f"actions_{k}.png")
             rep.img(path, f"{env}: share of each action by name in the final evaluations")
+        entropies: list[tuple[str, float]] = []
         for variant, group in groups.items():
             finals = [c.final for c in group if c.final]
-            ent = [f["action_entropy"] for f in finals if f.get("action_entropy") is not None]
-            algo, im = _split(variant)
-            js = None
-            twin = f"{algo}-none" + im[len(im.split("-")[0]) :]
-            if im.split("-")[0] != "none" and twin in groups:
-                pairs = []
-                for c in group:
-                    t = next((t for t in groups[twin] if t.seed == c.seed), None)
-                    if t is not None and c.final and t.final:
-                        p, q = action_shares(c.final), action_shares(t.final)
-                        if p is not None and q is not None:
-                            pairs.append(js_divergence(p, q))
-                js = float(np.mean(pairs)) if pairs else None
+            ent = list(data.entropy[env][variant].values())
+            if ent:
+                entropies.append((variant, float(np.mean(ent))))
+            v = data.variants[variant]
+            floor_of = v.twin if v.im != "none" else variant
+            floor = stats.noise_floor(data.shares[env].get(floor_of, {})) if floor_of in groups else None
+            js = js_all[env].get(variant)
+            est = stats.seed_mean(js) if js else None
             distinct = [f["distinct_states"] for f in finals if f.get("distinct_states") is not None]
             rooms = [len(f["rooms_visited"]) for f in finals if f.get("rooms_visited") is not None]
             rows.append(
                 [
                     env,
                     variant,
-                    (float(np.mean(ent)) if ent else None, 3),
-                    (js, 4),
-                    (float(np.mean(distinct)) if distinct else None, 1),
-                    (float(np.mean(rooms)) if rooms else None, 1),
+                    Num(float(np.mean(ent)) if ent else None, 3),
+                    Num(est.value if est else None, 4),
+                    CI(est, 4) if est else None,
+                    Num(floor, 4),
+                    Num(float(np.mean(distinct)) if distinct else None, 1),
+                    Num(float(np.mean(rooms)) if rooms else None, 1),
                 ]
             )
+            if est is not None and est.value is not None:
+                sentences.append(_js_sentence(env, variant, v.twin, est, floor))
+        sentence = _entropy_sentence(env, entropies)
+        if sentence:
+            sentences.append(sentence)
     rep.table(
         "behaviour",
         [
@@ -665,144 +849,196 @@ def _behaviour(rep: Report, dest: Path, envs: list[str], done: list[CellData]) -
             "algo-IM",
             "action entropy (nats)",
             "JS divergence from no-IM twin",
+            "JS 95% CI",
+            "JS noise floor",
             "distinct states",
             "rooms visited",
         ],
         rows,
     )
     rep.p(
-        "Entropy, distinct states and rooms are means over seeds of the final evaluations; the divergence "
-        "pairs each seed with the same seed of the algorithm without intrinsic motivation."
+        "Entropy, distinct states and rooms are means over seeds of the final evaluations. The divergence "
+        "pairs each seed with the same seed of the algorithm without intrinsic motivation (mean over the "
+        "seeds both have, percentile bootstrap interval over seeds); the noise floor is the mean divergence "
+        "between different seeds of that no-IM variant, what chance alone gives (on a no-IM row, between "
+        "its own seeds)."
     )
-    for env in envs:
-        env_rows = [r for r in rows if r[0] == env and r[2][0] is not None]
-        if len(env_rows) >= 2:
-            hi = max(env_rows, key=lambda r: r[2][0])
-            lo = min(env_rows, key=lambda r: r[2][0])
-            rep.p(
-                f"On {env}, {hi[1]} spreads its actions most (entropy {hi[2][0]:.3f} nats) and {lo[1]} least "
-                f"({lo[2][0]:.3f})."
-            )
-
-
-def _on_off_policy(
-    rep: Report, envs: list[str], done: list[CellData], perf: dict[tuple[str, str], dict[str, Any]]
-) -> None:
-    from rlstudy.algos import ALGORITHMS
-
-    rep.h(2, "4. On- vs off-policy")
-    rows: list[list[Any]] = []
-    sentences: list[str] = []
-    for env in envs:
-        groups = _groups(done, env)
-        for variant, group in groups.items():
-            algo, im = _split(variant)
-            head = im.split("-")[0]
-            twin = f"{algo}-none" + im[len(head) :]
-            if head == "none" or twin not in groups:
-                continue
-            kind = "on-policy" if algo in ALGORITHMS and ALGORITHMS[algo].on_policy else "off-policy"
-            x, y = perf[(env, variant)]["scores"], perf[(env, twin)]["scores"]
-            d = difference(x, y)
-            ex = np.array(
-                [
-                    [c.final["action_entropy"]]
-                    for c in group
-                    if c.final and c.final.get("action_entropy") is not None
-                ]
-            )
-            ey = np.array(
-                [
-                    [c.final["action_entropy"]]
-                    for c in groups[twin]
-                    if c.final and c.final.get("action_entropy") is not None
-                ]
-            )
-            de = difference(ex, ey) if len(ex) and len(ey) else None
-            same = [
-                c.final["returns"] == t.final["returns"]
-                and c.final["action_counts"] == t.final["action_counts"]
-                for c in group
-                for t in groups[twin]
-                if c.seed == t.seed and c.final and t.final
-            ]
-            if same and all(same):
-                sentences.append(
-                    f"On {env}, every {variant} cell's final evaluation equals its {twin} twin's episode for "
-                    f"episode: here {head} made no measurable difference to {algo}."
-                )
-            rows.append(
-                [
-                    env,
-                    im,
-                    algo,
-                    kind,
-                    (d[0], 2),
-                    _ci(d),
-                    (de[0] if de else None, 3),
-                    _ci(de, 3) if de else "-",
-                    min(len(x), len(y)),
-                ]
-            )
-    if not rows:
-        rep.p(
-            "The study has no intrinsic method beside none, so there is no IM effect to compare between learners."
-        )
-        return
-    rep.table(
-        "on_off_policy",
-        [
-            "env",
-            "IM",
-            "algo",
-            "kind",
-            "change in final return",
-            "95% CI",
-            "change in action entropy",
-            "95% CI ",
-            "seeds",
-        ],
-        rows,
-    )
-    for env in envs:
-        for im in sorted({r[1] for r in rows if r[0] == env}):
-            sel = [r for r in rows if r[0] == env and r[1] == im]
-            on = [r for r in sel if r[3] == "on-policy"]
-            off = [r for r in sel if r[3] == "off-policy"]
-            for a in on:
-                for b in off:
-                    sizes = (abs(round(a[4][0], 2)), abs(round(b[4][0], 2)))
-                    larger = (
-                        "the two changes are equal in size"
-                        if sizes[0] == sizes[1]
-                        else f"the larger change is {(a if sizes[0] > sizes[1] else b)[2]}'s"
-                    )
-                    sentences.append(
-                        f"On {env}, {im} changes {a[2]}'s final return by {a[4][0]:+.2f} {a[5]} and "
-                        f"{b[2]}'s by {b[4][0]:+.2f} {b[5]}; {larger}"
-                        + (
-                            " (one seed: no interval to compare)."
-                            if min(a[-1], b[-1]) < 2
-                            else ", and the intervals "
-                            + ("overlap." if _ci_overlap(a[5], b[5]) else "do not overlap.")
-                        )
-                    )
     for s in sentences:
         rep.p(s)
 
 
-def _ci_overlap(a: str, b: str) -> bool:
-    la, ha = (float(v) for v in a.strip("[]").split(","))
-    lb, hb = (float(v) for v in b.strip("[]").split(","))
-    return la <= hb and lb <= ha
+def _js_sentence(env: str, variant: str, twin: str, est: Estimate, floor: float | None) -> str:
+    assert est.value is not None
+    head = (
+        f"On {env}, {variant}'s actions diverge from {twin}'s by {_with_ci(est, 4, sign=False, unit='nats')}"
+    )
+    if floor is None:
+        return head + f"; {twin} has one seed, so there is no noise floor to compare with."
+    head += f", against a noise floor of {floor:.4f} between seeds of {twin}"
+    side = est.side(floor)
+    if side == 1:
+        return head + ": the interval lies above the floor, more than chance gives."
+    if side == -1:
+        return (
+            head
+            + f": the interval lies below the floor, closer to {twin} than its own seeds are to each other."
+        )
+    return head + ": " + cannot_tell(est, "it from chance", "the floor") + "."
 
 
-def _losses(rep: Report, dest: Path, envs: list[str], done: list[CellData]) -> None:
-    plt = _plt()
+def _entropy_sentence(env: str, entropies: list[tuple[str, float]]) -> str | None:
+    if len(entropies) < 2:
+        return None
+    groups = stats.rank(entropies)
+    if len(groups) == 1:
+        every = names([v for v, _ in groups[0]])
+        return f"On {env}, {every} spread their actions equally (entropy {groups[0][0][1]:.3f} nats)."
+    hi, lo = groups[0], groups[-1]
+    most = names([v for v, _ in hi]) + (
+        " tie for spreading their actions most" if len(hi) > 1 else " spreads its actions most"
+    )
+    least = names([v for v, _ in lo]) + (" tie for least" if len(lo) > 1 else " least")
+    return f"On {env}, {most} (entropy {hi[0][1]:.3f} nats) and {least} ({lo[0][1]:.3f})."
+
+
+def _on_off_policy(rep: Report, data: StudyData, found: list[Effect], inter: list[Interaction]) -> None:
+    rep.h(2, "4. On- vs off-policy")
+    if not found:
+        rep.p(
+            "The study has no intrinsic method beside none, so there is no IM effect to compare between learners."
+        )
+        return
+    with_params = any(e.variant.params for e in found)
+    rows: list[list[Any]] = []
+    sentences: list[str] = []
+    for eff in found:
+        env, v, twin = eff.env, eff.variant, eff.twin
+        ent = stats.paired_effect(data.entropy[env][v.name], data.entropy[env][twin])
+        row: list[Any] = [env, v.im, v.algo] + ([v.params.lstrip("-") or "-"] if with_params else [])
+        row += [
+            v.kind or "-",
+            Num(eff.estimate.value),
+            CI(eff.estimate),
+            Num(ent.value, 3),
+            CI(ent, 3) if ent.value is not None else None,
+            eff.estimate.n,
+        ]
+        rows.append(row)
+        group, other = data.cells[env][v.name], data.cells[env][twin]
+        same = [
+            c.final.get("returns") == t.final.get("returns")
+            and c.final.get("action_counts") == t.final.get("action_counts")
+            for c in group
+            for t in other
+            if c.seed == t.seed and c.final and t.final
+        ]
+        if same and all(same):
+            sentences.append(
+                f"On {env}, every {v.name} cell's final evaluation equals its {twin} twin's episode for "
+                f"episode: here {v.im} made no measurable difference to {v.algo}."
+            )
+        sentences.append(_effect_sentence(eff))
+    headers = ["env", "IM", "algo"] + (["params"] if with_params else [])
+    headers += [
+        "kind",
+        "change in final return",
+        "return 95% CI",
+        "change in action entropy",
+        "entropy 95% CI",
+        "seeds",
+    ]
+    rep.table("on_off_policy", headers, rows)
+    rep.p(
+        "Each change is paired by seed: per seed, the score with the intrinsic method minus the score of "
+        "the same algorithm, params and seed without it; the table shows the mean over the seeds both have "
+        "(the seeds column) and its percentile bootstrap interval."
+    )
+    for s in sentences:
+        rep.p(s)
+    rep.h(3, "Interaction: does IM change on- and off-policy learners differently?")
+    if not inter:
+        rep.p(
+            "No intrinsic method was run with both an on-policy and an off-policy learner (each with its "
+            "no-IM twin), so there is no interaction to estimate."
+        )
+        return
+    irows: list[list[Any]] = []
+    for i in inter:
+        irow: list[Any] = [i.env, i.on.im] + ([i.on.params.lstrip("-") or "-"] if with_params else [])
+        irow += [i.on.algo, i.off.algo, i.estimate.n, Num(i.estimate.value), CI(i.estimate)]
+        irows.append(irow)
+    iheaders = ["env", "IM"] + (["params"] if with_params else [])
+    iheaders += ["on-policy", "off-policy", "seeds", "interaction", "interaction 95% CI"]
+    rep.table("interaction", iheaders, irows)
+    rep.p(
+        "The interaction is, per seed, (on-policy learner with IM - without) - (off-policy learner with IM - "
+        "without), for the seeds all four cells have; the mean over seeds with its percentile bootstrap "
+        "interval. On the all rows each seed's interaction is first averaged over the envs that have it "
+        "(seeds that every env has), then bootstrapped over seeds."
+    )
+    for i in inter:
+        rep.p(_interaction_sentence(i))
+    on_algos = sorted({i.on.algo for i in inter})
+    off_algos = sorted({i.off.algo for i in inter})
+    if len(on_algos) == 1 and len(off_algos) == 1:
+        rep.p(
+            f"With one algorithm of each kind ({on_algos[0]} on-policy, {off_algos[0]} off-policy), "
+            f'"on- vs off-policy" is confounded with the algorithm: the interaction compares {on_algos[0]} '
+            f"with {off_algos[0]} (their networks, hyperparameters and update rules as much as how they use "
+            "data), and separating the kinds needs several learners of each."
+        )
+    elif len(on_algos) == 1 or len(off_algos) == 1:
+        kind, algo = ("on-policy", on_algos[0]) if len(on_algos) == 1 else ("off-policy", off_algos[0])
+        rep.p(
+            f'With one {kind} algorithm ({algo}), "{kind}" in these rows means {algo}: that side of the '
+            "comparison is confounded with the algorithm (its network, hyperparameters and update rule)."
+        )
+
+
+def _effect_sentence(eff: Effect) -> str:
+    e, v = eff.estimate, eff.variant
+    label = v.im + (f" ({v.params.lstrip('-')})" if v.params else "")
+    left = (
+        f" (seed(s) {', '.join(str(s) for s in eff.unpaired)} left out: one side lacks them)"
+        if eff.unpaired
+        else ""
+    )
+    if e.value is None:
+        return f"On {eff.env}, {v.name} and {eff.twin} share no seed{left}, so there is no paired effect."
+    head = f"On {eff.env}, {label} changes {v.algo}'s final return by {_with_ci(e)}{left}"
+    side = e.side()
+    if side == 1:
+        return head + f": the interval excludes zero, {v.im} helps {v.algo} here."
+    if side == -1:
+        return head + f": the interval excludes zero, {v.im} hurts {v.algo} here."
+    return head + ": " + cannot_tell(e, f"whether {v.im} helps or hurts {v.algo}") + "."
+
+
+def _interaction_sentence(i: Interaction) -> str:
+    e = i.estimate
+    where = "Over all envs (per seed the mean over envs)" if i.env == "all" else f"On {i.env}"
+    if e.value is None:
+        return f"{where}, {i.on.name}, {i.off.name} and their twins share no seed: no interaction."
+    head = f"{where}, {i.on.im}'s effect on {i.on.algo} minus its effect on {i.off.algo} is {_with_ci(e)}"
+    side = e.side()
+    if side == 1:
+        return (
+            head + f": the interval excludes zero, {i.on.im} does more good (or less harm) to {i.on.algo} "
+            f"(on-policy) than to {i.off.algo} (off-policy)."
+        )
+    if side == -1:
+        return (
+            head + f": the interval excludes zero, {i.on.im} does more good (or less harm) to {i.off.algo} "
+            f"(off-policy) than to {i.on.algo} (on-policy)."
+        )
+    return head + ": " + cannot_tell(e, "whether the two learners respond differently") + "."
+
+
+def _losses(rep: Report, dest: Path, data: StudyData, colours: dict[str, str]) -> None:
     skip = {"global_step", "update", "wall_time_s", "sps"}
     first = True
-    for k, env in enumerate(envs):
-        groups = _groups(done, env)
+    for k, env in enumerate(data.envs):
+        groups = data.cells[env]
         terms = sorted(
             {t for g in groups.values() for c in g if c.updates for t in c.updates[0] if t not in skip}
         )
@@ -811,47 +1047,39 @@ def _losses(rep: Report, dest: Path, envs: list[str], done: list[CellData]) -> N
         if first:
             rep.h(2, "Loss curves")
             first = False
-        cols = min(4, len(terms))
-        nrows = math.ceil(len(terms) / cols)
-        fig, axes = plt.subplots(nrows, cols, figsize=(3.2 * cols, 2.5 * nrows), squeeze=False)
-        for i, term in enumerate(terms):
-            ax = axes[i // cols, i % cols]
+        series: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+        for term in terms:
             for variant, group in groups.items():
                 if group[0].updates and term in group[0].updates[0]:
-                    x, mat = _binned(group, term, "updates", int(group[0].info["steps"]))
-                    _band(ax, x, mat, variant)
-            ax.set_title(term, fontsize=8)
-            ax.tick_params(labelsize=6)
-        for j in range(len(terms), nrows * cols):
-            axes[j // cols, j % cols].axis("off")
-        axes[0, 0].legend(fontsize=6)
-        fig.suptitle(f"{env}: loss terms (updates.csv), mean over seeds, band min to max", fontsize=9)
-        fig.tight_layout()
-        path = dest / f"losses_{k}.png"
-        fig.savefig(path, dpi=80)
-        plt.close(fig)
-        rep.img(path, f"{env}: named loss terms per update")
+                    series.setdefault(term, {})[variant] = figures.binned(
+                        [c.updates for c in group], term, int(group[0].info["steps"])
+                    )
+        fig = figures.draw_losses(env, terms, series, colours)
+        path = figures.save(fig, dest / f"losses_{k}.png", dpi=80)
+        rep.img(path, f"{env}: named loss terms per update, one colour per variant in every panel")
 
 
 def _cost(rep: Report, cells: list[CellData]) -> None:
     rep.h(2, "Cost")
     rows: list[list[Any]] = []
+    walls = []
     for c in cells:
         wall = c.status.get("wall_s")
         steps = c.status.get("steps")
         sps = steps / wall if wall and steps else None
+        if wall:
+            walls.append(float(wall))
         rows.append(
             [
                 c.info["id"],
                 c.status.get("state", "pending"),
                 steps,
-                (wall, 1),
-                (sps, 0),
+                Num(wall, 1),
+                Num(sps, 0),
                 c.status.get("attempt"),
             ]
         )
     rep.table("cost", ["cell", "state", "steps", "wall time (s)", "steps per second", "attempts"], rows)
-    walls = [r[3][0] for r in rows if r[3][0]]
     if walls:
         rep.p(f"The cells ran {sum(walls):.1f} s in all (wall time of their processes, over every attempt).")
 
