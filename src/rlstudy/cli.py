@@ -111,7 +111,18 @@ def _study_parsers(sub: Any) -> None:
     s.add_argument("--out", help="study folder (default studies/<name>)")
     s.add_argument("--backend", choices=["local", "ray"], default="local")
     s.add_argument("--workers", type=int, help="cells in flight at once (default: one per CPU)")
-    s.add_argument("--ray-address", help="join this Ray cluster (default: start a local Ray instance)")
+    s.add_argument(
+        "--ray-address",
+        help="join this Ray cluster: HOST:6379 from one of its nodes, ray://HOST:10001 (Ray Client) "
+        "from any other machine (default: start a local Ray instance)",
+    )
+    s.add_argument(
+        "--gpus-per-cell",
+        type=float,
+        metavar="F",
+        help="Ray: GPUs each cell declares when the study's device is cuda (or auto on a cluster with "
+        "GPUs); a fraction in (0, 1] lets cells share a GPU (default 1)",
+    )
     s.add_argument("--scale", type=float, help="multiply every budget (and the evaluation interval) by F")
     s.add_argument("--dry-run", action="store_true", help="print each cell and its budget; write nothing")
     s.add_argument("--retries", type=int, default=2, help="restarts of a failed cell from its checkpoint")
@@ -368,13 +379,32 @@ def _study(args: argparse.Namespace) -> int:
         retries=args.retries,
         rerun_changed=args.rerun_changed,
         grow=args.grow,
+        gpus_per_cell=args.gpus_per_cell,
     )
     if args.dry_run:
         return 0
     print(result["out"])
     if result["interrupted"]:
         return 130
-    return 1 if any(s == "failed" for s in result["states"].values()) else 0
+    # 0 only when every cell is done: a failed cell, one left pending or interrupted, or one another
+    # process holds (its status reads running) all leave work for a later run
+    remaining: dict[str, list[str]] = {}
+    for cell_id, state in result["states"].items():
+        if state != "done":
+            remaining.setdefault(state, []).append(cell_id)
+    if not remaining:
+        return 0
+    parts = []
+    for state, ids in sorted(remaining.items()):
+        shown = ", ".join(ids[:3]) + (f" and {len(ids) - 3} more" if len(ids) > 3 else "")
+        label = "held by another process" if state == "running" else state
+        parts.append(f"{len(ids)} {label} ({shown})")
+    print(
+        f"rlstudy: {sum(map(len, remaining.values()))} of {len(result['states'])} cells not done: "
+        + "; ".join(parts),
+        file=sys.stderr,
+    )
+    return 1
 
 
 def _study_status(args: argparse.Namespace) -> int:

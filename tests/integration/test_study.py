@@ -274,7 +274,11 @@ def test_grown_budget_is_an_explicit_choice(smoke_study, tmp_path, capsys) -> No
     assert "budget grew" in err and "train.total_steps 2048 -> 3072" in err and "--grow" in err, err
     assert main(["study", str(path), "--out", str(out), "--grow"]) == 0
     status = read_status(cell)
-    assert status["state"] == "done" and status["steps"] == 3072 and status["grown_from"] == [2048]
+    assert (
+        status["state"] == "done"
+        and status["steps"] == 3072
+        and status["grown_from"] == [{"steps": 2048, "episodes": None}]
+    )
     assert load_run_config(cell / "config.yaml").train.total_steps == 3072
 
 
@@ -363,3 +367,27 @@ def test_workers_from_affinity_and_one_thread_for_vector_cells(monkeypatch) -> N
     assert runner.default_workers() == 3
     study = load_study(SMOKE, check=False)
     assert set(runner.cell_threads(study, 4).values()) == {1}
+
+
+def test_budget_in_episodes_then_grown_by_episodes(tmp_path, capsys) -> None:
+    """``budget: {episodes: N}``: a cell ends at N training episodes (its steps a cap); the thesis's
+    "20 episodes, then improve to 100" is a grown episode budget, continued with --grow."""
+    path = write_study(
+        tmp_path, **{"grid.algo": ["dqn"], "grid.seeds": 1, "budget": {"steps": 5000, "episodes": 4}}
+    )
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out)]) == 0
+    (cell,) = cell_dirs(out)
+    status = read_status(cell)
+    assert status["state"] == "done" and 4 <= status["episodes"] < 4 + 8 and status["steps"] < 5000
+    assert load_run_config(cell / "config.yaml").train.total_episodes == 4
+    first = status["episodes"]
+    path = write_study(
+        tmp_path, **{"grid.algo": ["dqn"], "grid.seeds": 1, "budget": {"steps": 5000, "episodes": 9}}
+    )
+    assert main(["study", str(path), "--out", str(out)]) == 2
+    assert "train.total_episodes 4 -> 9" in capsys.readouterr().err
+    assert main(["study", str(path), "--out", str(out), "--grow"]) == 0
+    status = read_status(cell)
+    assert status["state"] == "done" and status["episodes"] >= 9 > first
+    assert status["grown_from"] == [{"steps": 5000, "episodes": 4}]

@@ -247,11 +247,22 @@ def fake_cell(
     counts: tuple[int, int] = (50, 50),
     params: dict | None = None,
     steps: int = 1000,
+    paid: tuple[float, float] | None = None,
+    actions: tuple[int, int] | None = None,
+    config: dict | None = None,
+    grown_from: list[dict] | None = None,
 ) -> dict:
     """One cell's run folder as the runner leaves it: status.json, final-evaluation JSON and the CSV
-    logs. ``score=None`` makes a failed cell (no final evaluation)."""
+    logs. ``score=None`` makes a failed cell (no final evaluation). ``paid``: (extrinsic_paid,
+    intrinsic_paid) of every training episode (IM cells); ``actions``: the counts of actions 0 and 1
+    in every row of actions.csv; ``config``: its config.yaml; ``grown_from``: the budgets before."""
     params = params or {}
-    cid = f"{env}/{algo}-{im}" + "".join(f"-{k.split('.')[-1]}={v}" for k, v in params.items()) + f"/s{seed}"
+    cid = (
+        env.replace("/", "-")
+        + f"/{algo}-{im}"
+        + "".join(f"-{k.split('.')[-1]}={v}" for k, v in params.items())
+        + f"/s{seed}"
+    )
     run = root / cid
     (run / "eval").mkdir(parents=True)
     ret = 0.0 if score is None else score
@@ -261,7 +272,16 @@ def fake_cell(
     ]
     if im != "none":
         episodes = [dict(r, intrinsic_return=0.5) for r in episodes]
+        if paid is not None:
+            episodes = [dict(r, intrinsic_paid=paid[1], extrinsic_paid=paid[0]) for r in episodes]
     write_csv(run / "episodes.csv", episodes)
+    if actions is not None:
+        write_csv(
+            run / "actions.csv",
+            [{"global_step": 250 * i, "action_0": actions[0], "action_1": actions[1]} for i in (1, 2, 3, 4)],
+        )
+    if config is not None:
+        (run / "config.yaml").write_text(yaml.safe_dump(config))
     write_csv(run / "evals.csv", [{"global_step": s, "mean_return": ret * s / steps} for s in (500, 1000)])
     terms = ["loss_policy", "loss_value"] if algo in ("ppo", "a2c") else ["loss_q"]
     write_csv(
@@ -273,6 +293,8 @@ def fake_cell(
         ],
     )
     status: dict = {"attempt": 1, "steps": steps, "wall_s": 2.0}
+    if grown_from:
+        status["grown_from"] = grown_from
     if score is None:
         status |= {"state": "failed", "attempt": 3, "error": "RuntimeError: boom"}
     else:
@@ -323,12 +345,13 @@ def quick_report() -> Iterator[dict[str, Any]]:
         yield drawn
 
 
-def fake_study(root: Path, cells: list[dict], references: list[dict] | None = None) -> Path:
+def fake_study(root: Path, cells: list[dict], references: list[dict] | None = None, **fields: Any) -> Path:
     spec = {
         "name": root.name,
         "scale": 1.0,
         "eval": {"episodes": 2, "deterministic": True},
         "references": references or [],
+        **fields,
     }
     (root / "study.yaml").write_text(yaml.safe_dump(spec))
     (root / "cells.json").write_text(json.dumps({"name": root.name, "base": None, "cells": cells}))
@@ -667,3 +690,272 @@ def test_params_variants_pair_with_their_own_twin(small) -> None:
         assert (row["ci_low"], row["ci_high"]) == pytest.approx(
             stats.bootstrap_mean(np.array([1.0, 2.0, 3.0]))
         )
+
+
+# --- the thesis's questions: reward process, actions over training, normalised scores across envs,
+# grown budgets and the x-axis, on a synthetic study whose every answer is known ---------------------
+SI, QB, MC = "ALE/SpaceInvaders-v5", "ALE/Qbert-v5", "MountainCar-v0"
+RANGES = {SI: (148.0, 1668.7), QB: (163.9, 13455.0), MC: (-200.0, -100.0)}  # MC: the study's own
+SHIFT = {SI: 0.0, QB: 0.1, MC: 0.2}
+BASE_NORM = {"dqn": [0.1, 0.2, 0.3], "ppo": [0.4, 0.5, 0.6]}
+GAIN = {"none": 0.0, "curiosity": 0.05}
+CONFIGS: dict[str, dict | None] = {
+    SI: {"env": {"id": SI}},
+    QB: {"env": {"id": QB, "atari": {"frame_skip": 3}}},
+    MC: None,
+}
+
+
+def normalised_score(env: str, algo: str, im: str, seed: int) -> float:
+    return BASE_NORM[algo][seed] + GAIN[im] + SHIFT[env]
+
+
+@pytest.fixture(scope="module")
+def thesis(tmp_path_factory) -> dict:
+    """3 envs (two Atari games, human normalised; MountainCar with the study's own scores) x (dqn, ppo)
+    x (none, curiosity) x 3 seeds. Curiosity cells are paid 3 extrinsic and 1 + seed intrinsic reward
+    per episode, take actions 0 and 1 in the ratio (10 + 10 seed) : 30 in training and end with final
+    shares 0.6 + 0.1 seed of action 0; no-IM cells 10 : 30 and 0.5. One cell grew from 500 steps; the
+    x-axis is frames (Qbert's config skips 3 frames, SpaceInvaders' the default 4)."""
+    root = tmp_path_factory.mktemp("synthetic") / "thesis"
+    cells = []
+    for env in (SI, QB, MC):
+        random, top = RANGES[env]
+        for algo in ("dqn", "ppo"):
+            for im in ("none", "curiosity"):
+                for s in range(3):
+                    score = random + normalised_score(env, algo, im, s) * (top - random)
+                    curious = im == "curiosity"
+                    cells.append(
+                        fake_cell(
+                            root,
+                            env,
+                            algo,
+                            im,
+                            s,
+                            score,
+                            (60 + 10 * s, 40 - 10 * s) if curious else (50, 50),
+                            paid=(3.0, 1.0 + s),
+                            actions=(10 + 10 * s, 30) if curious else (10, 30),
+                            config=CONFIGS[env],
+                            grown_from=[{"steps": 500, "episodes": None}]
+                            if (env, algo, im, s) == (SI, "dqn", "none", 0)
+                            else None,
+                        )
+                    )
+    fake_study(
+        root,
+        cells,
+        scores={MC: {"random": -200.0, "solved": -100.0}},
+        report={"x_axis": "frames"},
+    )
+    with quick_report() as drawn:
+        rlstudy.report(root)
+    return {
+        "md": (root / "report" / "report.md").read_text(),
+        "doc": json.loads((root / "report" / "report.json").read_text()),
+        "figures": drawn,
+    }
+
+
+def rows_of(doc: dict, table: str) -> list[dict]:
+    t = doc["tables"][table]
+    return [dict(zip(t["headers"], r, strict=True)) for r in t["rows"]]
+
+
+def test_reward_process_shows_what_the_learner_was_paid(thesis) -> None:
+    rows = {(r["env"], r["algo-IM"]): r for r in rows_of(thesis["doc"], "reward_process")}
+    shares = [(1.0 + s) / (3.0 + 1.0 + s) for s in range(3)]  # intrinsic / (|3| + |1 + seed|)
+    for env in (SI, QB, MC):
+        row = rows[(env, "dqn-curiosity")]
+        assert row["intrinsic paid (end)"] == pytest.approx(2.0)  # mean over seeds of 1, 2, 3
+        assert row["intrinsic share (end)"] == pytest.approx(np.mean(shares))
+        assert (row["share min"], row["share max"]) == pytest.approx((0.25, 0.5))
+        none = rows[(env, "dqn-none")]
+        assert none["intrinsic paid (end)"] is None and none["intrinsic share (end)"] is None
+    assert (
+        "On ALE/Qbert-v5, the intrinsic share of the reward paid at the end of training (last bin, mean over "
+        "seeds): dqn-curiosity 38.3% (seeds 25.0% to 50.0%); ppo-curiosity 38.3% (seeds 25.0% to 50.0%)."
+    ) in thesis["md"]
+    fig = thesis["figures"]["reward_signal_1.png"]
+    ext, paid, share = fig.axes
+    assert "extrinsic" in ext.get_title() and "paid" in paid.get_title() and "share" in share.get_title()
+    assert share.get_xlabel() == "frames (env steps x frame skip)"
+    (line,) = [ln for ln in share.get_lines() if ln.get_label() == "dqn-curiosity"]
+    assert np.allclose(line.get_ydata(), np.mean(shares))
+    assert (
+        max(line.get_xdata()) <= 3000 < max(line.get_xdata()) + 3000 / figures.CURVE_BINS
+    )  # Qbert: 3 frames
+    assert {ln.get_label() for ln in paid.get_lines()} == {"dqn-curiosity", "ppo-curiosity"}
+
+
+def test_runs_logged_before_intrinsic_paid_are_named(synthetic) -> None:
+    assert (
+        "On CartPole-v1, ppo-fake, a2c-fake and dqn-fake logged no intrinsic_paid (runs from before it was "
+        "logged)" in synthetic["md"]
+    )
+
+
+def test_action_shares_over_training_and_per_algorithm(thesis) -> None:
+    doc = thesis["doc"]
+    training = doc["actions"]["training"][SI]["ppo-curiosity"]
+    assert training["labels"] == ["left", "right"] and training["seeds"] == [0, 1, 2]
+    firsts = [(10 + 10 * s) / (40 + 10 * s) for s in range(3)]  # share of action 0 per seed
+    for b in (10, 20, 30, 39):  # the bins of steps 250, 500, 750 and 1000 (x 4 frames)
+        assert training["mean"][b] == pytest.approx([np.mean(firsts), 1 - np.mean(firsts)])
+        assert training["min"][b] == pytest.approx([0.25, 0.5])
+        assert training["max"][b] == pytest.approx([0.5, 0.75])
+    assert training["mean"][5] == [None, None]  # no update row in that bin
+    assert doc["actions"]["training"][SI]["dqn-none"]["mean"][10] == pytest.approx([0.25, 0.75])
+    curves = thesis["figures"]["action_curves_0.png"]
+    titled = [ax for ax in curves.axes if ax.get_title()]
+    assert [ax.get_title() for ax in titled] == ["dqn-none", "dqn-curiosity", "ppo-none", "ppo-curiosity"]
+    colours = [{ln.get_label(): ln.get_color() for ln in ax.get_lines()} for ax in titled]
+    assert all(c == colours[0] for c in colours) and set(colours[0]) == {"left", "right"}
+    # the thesis's figures 5.1-5.3: one panel per algorithm, a bar per IM method, seeds' spread
+    final = doc["actions"]["final"][SI]["dqn-curiosity"]
+    assert final["per_seed"] == {str(s): pytest.approx([0.6 + 0.1 * s, 0.4 - 0.1 * s]) for s in range(3)}
+    assert final["mean"] == pytest.approx([0.7, 0.3])
+    assert (final["min"], final["max"]) == (pytest.approx([0.6, 0.2]), pytest.approx([0.8, 0.4]))
+    fig = thesis["figures"]["actions_by_algo_0.png"]
+    assert [ax.get_title() for ax in fig.axes] == ["dqn", "ppo"]
+    for ax in fig.axes:
+        bars = [c for c in ax.containers if hasattr(c, "patches")]
+        assert [b.get_label() for b in bars] == ["none", "curiosity"]
+        assert [p.get_height() for p in bars[1].patches] == pytest.approx([0.7, 0.3])
+        assert [p.get_height() for p in bars[0].patches] == pytest.approx([0.5, 0.5])
+        segments = bars[1].errorbar.lines[2][0].get_segments()  # the error bars of the curiosity bars
+        assert [(seg[0][1], seg[1][1]) for seg in segments] == [
+            pytest.approx((0.6, 0.8)),
+            pytest.approx((0.2, 0.4)),
+        ]
+
+
+def test_normalised_scores_across_envs_with_rliables_aggregates(thesis) -> None:
+    from scipy import stats as sp
+
+    doc = thesis["doc"]
+    ranges = {r["env"]: r for r in rows_of(doc, "score_ranges")}
+    assert (ranges[SI]["random (0)"], ranges[SI]["top (1)"]) == (148.0, 1668.7)
+    assert (ranges[QB]["random (0)"], ranges[QB]["top (1)"]) == (163.9, 13455.0)
+    assert ranges[QB]["normalisation"].startswith("human normalised")
+    assert ranges[MC]["normalisation"].endswith("(the study file's scores)")
+    assert doc["scores"]["normalised"][QB]["ppo-none"] == pytest.approx({"0": 0.5, "1": 0.6, "2": 0.7})
+    agg = {r["algo-IM"]: r for r in rows_of(doc, "across_envs")}
+    assert set(agg) == {"dqn-none", "dqn-curiosity", "ppo-none", "ppo-curiosity"}
+    for name, row in agg.items():
+        algo, im = name.split("-")
+        mat = np.array([[normalised_score(e, algo, im, s) for e in (SI, QB, MC)] for s in range(3)])
+        by_hand = {
+            "IQM": sp.trim_mean(mat.ravel(), 0.25),
+            "mean": mat.mean(),
+            "median": np.median(mat.mean(axis=0)),
+            "optimality gap": np.mean(1.0 - np.minimum(mat, 1.0)),
+        }
+        assert (row["envs"], row["seeds"]) == (3, 3)
+        for key, value in by_hand.items():
+            assert row[key] == pytest.approx(value), (name, key)
+            assert row[f"{key} 95% CI low"] <= row[key] + 1e-12 <= row[f"{key} 95% CI high"] + 2e-12
+    # the performance profile: per variant the share of its 9 runs above each tau
+    profile = thesis["figures"]["performance_profile.png"]
+    lines = {ln.get_label(): ln for ln in profile.axes[0].get_lines()}
+    normalised = doc["scores"]["normalised"]
+    runs = np.array([v for e in (SI, QB, MC) for v in normalised[e]["dqn-none"].values()])
+    taus = np.asarray(lines["dqn-none"].get_xdata())
+    assert taus[0] == 0.0 and taus[-1] == 1.0
+    assert np.allclose(lines["dqn-none"].get_ydata(), [(runs > t).mean() for t in taus])
+    # probability of improvement: one bar per IM variant, its interval from the table
+    improvement = {(r["algo"], r["IM"]): r for r in rows_of(doc, "improvement")}
+    assert improvement[("dqn", "curiosity")]["P(IM > none)"] == pytest.approx(6 / 9)
+    ax = thesis["figures"]["improvement.png"].axes[0]
+    rects = [p for p in ax.patches if p.get_width() > 0]
+    assert len(rects) == 2
+    for rect, pair in zip(
+        sorted(rects, key=lambda p: p.get_y()), [("dqn", "curiosity"), ("ppo", "curiosity")], strict=True
+    ):
+        ci = improvement[pair]
+        assert rect.get_x() == pytest.approx(ci["95% CI low"])
+        assert rect.get_x() + rect.get_width() == pytest.approx(ci["95% CI high"])
+    assert (
+        "Across these envs, the highest normalised IQM is ppo-curiosity's (0.650) and the lowest dqn-none's "
+        "(0.300)" in thesis["md"]
+    )
+
+
+def test_aggregates_need_two_normalised_envs(small) -> None:
+    md = small["md"]
+    assert "Acrobot-v1 and MountainCar-v0 have no random and solved scores" in md
+    assert "Aggregates across envs need at least 2 envs with normalised scores; this study has 1" in md
+    assert "across_envs" not in small["doc"]["tables"]
+
+
+def test_a_grown_cell_is_flagged(thesis) -> None:
+    doc, md = thesis["doc"], thesis["md"]
+    grown_id = "ALE-SpaceInvaders-v5/dqn-none/s0"
+    assert (
+        f"One cell was continued from a checkpoint after its budget grew: {grown_id} (500 steps -> 1,000 steps)."
+        in md
+    )
+    assert "its results are not what a fresh run at that budget gives" in md
+    listed = {c["id"]: c for c in doc["cells"]["list"]}
+    assert len(listed) == 36 and listed[grown_id]["grown_from"] == [{"steps": 500, "episodes": None}]
+    assert all(c["grown_from"] is None for i, c in listed.items() if i != grown_id)
+    cost = {r["cell"]: r for r in rows_of(doc, "cost")}
+    assert (
+        cost[grown_id]["first budget"] == 500 and cost["MountainCar-v0/dqn-none/s0"]["first budget"] is None
+    )
+
+
+def test_grown_budgets_read_both_status_formats() -> None:
+    """status.json's grown_from entries: {steps, episodes} mappings, or step counts in older folders."""
+    old = {"attempt": 1, "grown_from": [500, 1000]}
+    new = {"grown_from": [{"steps": 500, "episodes": 4}]}
+    info = {"id": "E/ppo-none/s0", "env": "E", "seed": 0, "steps": 2000, "episodes": 8}
+    cells = [report_module.CellData(dict(info), st, None, [], [], []) for st in (old, new)]
+    sentence = report_module._grown_sentence(cells)
+    assert sentence is not None and sentence.startswith("2 cells were continued")
+    assert "(500 steps -> 1,000 steps -> 2,000 steps / 8 episodes)" in sentence
+    assert "(500 steps / 4 episodes -> 2,000 steps / 8 episodes)" in sentence
+
+
+def test_curves_are_drawn_against_the_studys_x_axis(thesis) -> None:
+    figs = thesis["figures"]
+    assert thesis["doc"]["x_axis"] == "frames"
+    assert "Curves are drawn against frames (env steps x frame skip)." in thesis["md"]
+    for k, skip in ((0, 4), (1, 3), (2, 1)):  # SpaceInvaders (default skip), Qbert (config: 3), MountainCar
+        ax = figs[f"learning_curves_{k}.png"].axes[0]
+        assert ax.get_xlabel() == "frames (env steps x frame skip)"
+        xs = {tuple(ln.get_xdata()) for ln in ax.get_lines() if ln.get_linestyle() != "--"}
+        assert xs == {(500.0 * skip, 1000.0 * skip)}
+    losses = figs["losses_1.png"]
+    assert all(ax.get_xlabel() == "frames (env steps x frame skip)" for ax in losses.axes if ax.get_title())
+
+
+def test_the_episodes_axis_counts_finished_episodes() -> None:
+    cell = report_module.CellData(
+        {"id": "E/ppo-none/s0", "env": "E", "seed": 0, "steps": 500},
+        {},
+        None,
+        [{"global_step": str(s)} for s in (100, 250, 400)],
+        [],
+        [],
+    )
+    axis = report_module.Axis("episodes")
+    assert axis.map(cell)(np.array([50, 100, 300, 1000])).tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert axis.top([cell]) == 3.0 and axis.label == "training episodes"
+    assert report_module.Axis("frames").map(cell)(np.array([10])).tolist() == [10.0]  # not Atari: 1 frame
+
+
+def test_new_figures_render(tmp_path) -> None:
+    """The rliable figures drawn and written for real (the synthetic studies keep figures unrendered)."""
+    taus = np.linspace(0.0, 1.0, 11)
+    scores = np.array([[0.2, 0.5], [0.4, 0.9], [0.6, 0.7]])
+    profile = {"a-none": stats.performance_profile(scores, taus, reps=20)}
+    colours = {"a-none": "#1f77b4", "a-fake": "#ff7f0e"}
+    paths = [
+        figures.save(figures.draw_performance_profile(taus, profile, colours, "tau"), tmp_path / "p.png"),
+        figures.save(
+            figures.draw_improvement({("a-fake", "a-none"): (0.6, 0.4, 0.8)}, colours), tmp_path / "i.png"
+        ),
+    ]
+    assert all(p.stat().st_size > 1000 for p in paths)

@@ -62,7 +62,10 @@ def test_params_axis_on_intrinsic_name_is_refused() -> None:
         ("train.device=cuda", ["set: train.device", "`device`", "`device: cuda`"]),
         ("intrinsic.name=rnd", ["set: intrinsic.name", "`grid.intrinsic`"]),
         ("train.eval_every=7", ["set: train.eval_every", "`eval.every`", "eval: {every: 7}"]),
-        ("train.total_episodes=5", ["set: train.total_episodes", "`budget.steps`"]),
+        (
+            "train.total_episodes=5",
+            ["set: train.total_episodes", "`budget.episodes`", "budget: {episodes: 5}"],
+        ),
         ("train={seed: 3}", ["set: train.seed", "`grid.seeds`"]),  # a section written as a mapping
     ],
 )

@@ -120,3 +120,71 @@ def test_js_divergence_and_noise_floor_by_hand() -> None:
     assert e.value == pytest.approx(np.mean(per)) and e.n == 3 and e.has_interval
     assert not stats.paired_divergence({0: shares[0], 1: shares[1]}, twin).has_interval
     assert stats.action_shares({"0": 1, "2": 3}, ["0", "1", "2"]) == pytest.approx([0.25, 0.0, 0.75])
+
+
+def test_normalised_scores_use_the_published_atari_table_and_stated_ranges() -> None:
+    # Atari-57 random and human scores (Mnih et al. 2015's random play; the human table of DQN Zoo)
+    for env, pair in {
+        "ALE/SpaceInvaders-v5": (148.0, 1668.7),
+        "ALE/Qbert-v5": (163.9, 13455.0),
+        "ALE/MontezumaRevenge-v5": (0.0, 4753.3),
+        "ALE/Breakout-v5": (1.7, 30.5),
+        "ALE/Pong-v5": (-20.7, 14.6),
+    }.items():
+        r = stats.score_range(env)
+        assert r is not None and (r.random, r.top, r.kind) == (*pair, "human")
+    si = stats.score_range("ALE/SpaceInvaders-v5")
+    assert si is not None and si.normalise(148.0) == 0.0 and si.normalise(1668.7) == pytest.approx(1.0)
+    cart, pend = stats.score_range("CartPole-v1"), stats.score_range("Pendulum-v1")
+    assert cart is not None and (cart.random, cart.top, cart.kind) == (22.0, 500.0, "solved")
+    assert pend is not None and pend.normalise(-675.0) == pytest.approx(0.5)
+    assert stats.score_range("Acrobot-v1") is None
+    stated = {"CartPole-v1": {"random": 0.0, "solved": 200.0}}  # the study's own wins
+    mine = stats.score_range("CartPole-v1", stated)
+    assert mine is not None and (mine.kind, mine.normalise(50.0)) == ("study", 0.25)
+
+
+def test_aggregates_by_hand_and_the_seed_rule() -> None:
+    pytest.importorskip("rliable")
+    from scipy import stats as sp
+
+    mat = np.array([[0.1, 0.5, 1.4], [0.3, 0.2, 0.9], [0.2, 0.8, 1.1], [0.4, 0.6, 1.2]])  # (runs, envs)
+    agg = stats.aggregates(mat, reps=200)
+    assert list(agg) == list(stats.AGGREGATES)
+    assert agg["iqm"].value == pytest.approx(sp.trim_mean(mat.ravel(), 0.25))
+    assert agg["mean"].value == pytest.approx(mat.mean())
+    assert agg["median"].value == pytest.approx(np.median(mat.mean(axis=0)))
+    assert agg["optimality_gap"].value == pytest.approx(np.mean(1.0 - np.minimum(mat, 1.0)))
+    for e in agg.values():
+        assert e.n == 4 and e.value is not None and e.low is not None and e.high is not None
+        assert e.low <= e.value <= e.high
+    np.random.seed(123)  # rliable resamples from numpy's global generator: seeded for each call
+    assert stats.aggregates(mat, reps=200) == agg  # the same intervals every time
+    assert stats.interval(mat, "mean", reps=200) == stats.interval(mat, "mean", reps=200)
+    two = stats.aggregates(mat[:2])
+    assert all(not e.has_interval and e.n == 2 for e in two.values())
+    assert two["mean"].value == pytest.approx(mat[:2].mean())
+
+
+def test_performance_profile_is_rliables_score_distribution() -> None:
+    pytest.importorskip("rliable")
+    from rliable import library as rly
+
+    mat = np.array([[0.1, 0.5], [0.3, 0.2], [0.2, 0.8]])
+    taus = np.linspace(0.0, 1.0, 21)
+    point, low, high = stats.performance_profile(mat, taus, reps=100)
+    assert point == pytest.approx(rly.score_distributions(mat, taus))
+    assert point[0] == 1.0 and point[-1] == 0.0 and point[4] == pytest.approx(3 / 6)  # > 0.2: 3 of 6
+    assert (
+        low is not None
+        and high is not None
+        and np.all(low <= point + 1e-12)
+        and np.all(point <= high + 1e-12)
+    )
+    point2, low2, high2 = stats.performance_profile(mat[:2], taus)
+    assert low2 is None and high2 is None and point2 == pytest.approx(rly.score_distributions(mat[:2], taus))
+
+
+def test_intrinsic_share_of_the_reward_paid() -> None:
+    share = stats.intrinsic_share(np.array([3.0, 0.0, -1.0, 0.0, 2.0]), np.array([1.0, 2.0, 1.0, 0.0, -2.0]))
+    assert share[:3].tolist() == [0.25, 1.0, 0.5] and math.isnan(share[3]) and share[4] == -0.5

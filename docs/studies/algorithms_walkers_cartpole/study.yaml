@@ -20,16 +20,13 @@ grid:
 budget:
   steps: 200000
   family: {}
-  env:
-    CartPole-v1: 200000
-    Pendulum-v1: 100000
-    Ant-v5: 500000
-    Humanoid-v5: 1000000
+  env: {}
 eval:
   every: 10000
   episodes: 10
   deterministic: true
   envs: 5
+  epsilon: 0.05
 checkpoints: 10
 scale: 1.0
 device: cpu

@@ -16,8 +16,11 @@ from typing import Any
 
 EXEMPT = frozenset({"train.torch_threads"})
 """Keys the runner sets for the machine a cell runs on, not part of what the cell computes."""
-BUDGET_KEYS = frozenset({"train.total_steps", "checkpoint.every_steps", "checkpoint.keep"})
+BUDGET_KEYS = frozenset(
+    {"train.total_steps", "train.total_episodes", "checkpoint.every_steps", "checkpoint.keep"}
+)
 """Keys a grown budget changes (the checkpoint cadence follows the budget)."""
+GROWING = ("train.total_steps", "train.total_episodes")
 
 
 def flatten(data: Any, prefix: str = "") -> dict[str, Any]:
@@ -63,12 +66,15 @@ def changes(old: dict[str, Any], new: dict[str, Any]) -> list[tuple[str, Any, An
 
 
 def grown_only(diff: list[tuple[str, Any, Any]]) -> bool:
-    """True when the only change is a larger budget (and the checkpoint cadence that follows it)."""
+    """True when the only change is a larger budget, in steps or episodes (and the checkpoint cadence
+    that follows it); a budget that shrank, or an episode budget added or removed, is a change."""
     keys = {k for k, _, _ in diff}
-    if "train.total_steps" not in keys or not keys <= BUDGET_KEYS:
+    if not keys & set(GROWING) or not keys <= BUDGET_KEYS:
         return False
-    old, new = next((o, n) for k, o, n in diff if k == "train.total_steps")
-    return int(new) > int(old)
+    for k, old, new in diff:
+        if k in GROWING and (old is None or new is None or int(new) <= int(old)):
+            return False
+    return True
 
 
 def show(diff: list[tuple[str, Any, Any]], limit: int = 3) -> str:

@@ -9,20 +9,33 @@ Jensen-Shannon divergences and their noise floor) and the drawing in ``rlstudy.s
 
 Sections follow the questions a study asks:
 
-1. reward signal: extrinsic (and intrinsic) return per training episode, mean over seeds with a
-   min-max band;
+1. reward process: what the learner was paid per training episode: the extrinsic return (the game's
+   score), the intrinsic reward as paid (``intrinsic_paid``: weighted by the method's coef and
+   divided by its normaliser's scale) and the intrinsic share of the reward paid, intrinsic /
+   (|extrinsic| + |intrinsic|) with the extrinsic reward as paid (``extrinsic_paid``: sign-clipped on
+   Atari); mean over seeds with a min-max band, and the share at the end of training per variant;
 2. performance: final evaluation per (algorithm, IM) per env (mean and IQM over seeds), learning
-   curves (IQM of the periodic evaluations), probability of improvement over ``none``, published
-   reference scores;
-3. behaviour: the final evaluations' action distributions, action entropy, the Jensen-Shannon
-   divergence of each IM variant's actions from its no-IM twin (same env, algorithm, params and seed)
-   beside the divergence between seeds of the twin itself (the noise floor), rooms visited
-   (Montezuma's Revenge) and distinct states (small envs);
+   curves (IQM of the periodic evaluations), probability of improvement over ``none`` (table and
+   rliable's figure), published reference scores; across envs, on normalised scores (Atari: human
+   normalised; others: min-max to the random and solved scores of ``stats.CLASSIC_SCORES`` or the
+   study's ``scores``), rliable's IQM, mean, median and optimality gap with stratified bootstrap
+   intervals over runs x envs, and its performance profile;
+3. behaviour: action shares over training (actions.csv; mean over seeds, min-max band), the final
+   evaluations' action distributions (per variant, and per algorithm with a bar per IM method and
+   the seeds' spread as error bars, as the thesis's figures 5.1-5.3), action entropy, the
+   Jensen-Shannon divergence of each IM variant's actions from its no-IM twin (same env, algorithm,
+   params and seed) beside the divergence between seeds of the twin itself (the noise floor), rooms
+   visited (Montezuma's Revenge) and distinct states (small envs);
 4. on- vs off-policy: the seed-paired effect of each IM method on each algorithm, and the interaction
    (effect on an on-policy learner minus effect on an off-policy one), per env and over envs;
 then loss curves, cost (wall time, steps per second) and failed cells. Intervals are shown from
 ``stats.MIN_SEEDS_FOR_INTERVAL`` seeds; a sentence calls a difference positive or negative only when
 its interval excludes zero, and says so when the data cannot tell. None is fixed in advance.
+
+Every curve is drawn against the study's ``report.x_axis``: env steps (default), frames (steps x the
+frame skip in each cell's config.yaml) or training episodes. Cells continued after their budget grew
+(``grown_from`` in status.json) are named at the top: their schedules were re-planned over the new
+total mid-run, which no fresh run at that budget does.
 """
 
 from __future__ import annotations
@@ -31,6 +44,7 @@ import base64
 import html
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,6 +70,10 @@ class CellData:
     episodes: list[dict[str, str]]
     evals: list[dict[str, str]]
     updates: list[dict[str, str]]
+    actions: list[dict[str, str]] = field(default_factory=list)
+    """actions.csv: per update, the count of each action taken since the previous one."""
+    config: dict[str, Any] = field(default_factory=dict)
+    """The cell's config.yaml as read ({} without one)."""
 
     @property
     def env(self) -> str:
@@ -75,6 +93,8 @@ class CellData:
 
 
 def load_cells(study_dir: Path) -> tuple[dict[str, Any], list[CellData]]:
+    import yaml
+
     meta = read_cells(study_dir)
     cells = []
     for info in meta["cells"]:
@@ -93,9 +113,72 @@ def load_cells(study_dir: Path) -> tuple[dict[str, Any], list[CellData]]:
                 read_csv(run_dir / "episodes.csv"),
                 read_csv(run_dir / "evals.csv"),
                 read_csv(run_dir / "updates.csv"),
+                read_csv(run_dir / "actions.csv"),
+                _read_yaml(run_dir / "config.yaml", yaml),
             )
         )
     return meta, cells
+
+
+def _read_yaml(path: Path, yaml: Any) -> dict[str, Any]:
+    try:
+        return dict(yaml.safe_load(path.read_text()) or {}) if path.is_file() else {}
+    except (OSError, ValueError, yaml.YAMLError):
+        return {}
+
+
+# --- the x-axis of every curve -----------------------------------------------------------------
+X_AXES = {
+    "steps": "env steps",
+    "frames": "frames (env steps x frame skip)",
+    "episodes": "training episodes",
+}
+
+
+def frame_skip(c: CellData) -> int:
+    """Frames per env step of a cell: ``env.atari.frame_skip`` of its config for Atari games (4, the
+    config's default, when not written), 1 for every other env."""
+    from rlstudy.config.defaults import is_atari
+
+    if not is_atari(c.env):
+        return 1
+    atari = (c.config.get("env") or {}).get("atari") or {}
+    return int(atari.get("frame_skip", 4))
+
+
+@dataclass(frozen=True)
+class Axis:
+    """The study's x-axis (``report.x_axis``): where a cell's global steps go on it."""
+
+    kind: str = "steps"
+
+    @property
+    def label(self) -> str:
+        return X_AXES[self.kind]
+
+    def map(self, c: CellData) -> figures.XMap:
+        """Global steps of cell ``c`` -> positions: the steps, steps x frame skip, or the number of
+        training episodes the cell had finished by then (from its episodes.csv)."""
+        if self.kind == "frames":
+            k = frame_skip(c)
+            return lambda steps: np.asarray(steps, dtype=float) * k
+        if self.kind == "episodes":
+            ends = np.sort(np.array([float(r["global_step"]) for r in c.episodes]))
+
+            def episodes(steps: np.ndarray) -> np.ndarray:
+                return np.searchsorted(ends, np.asarray(steps, dtype=float), side="right").astype(float)
+
+            return episodes
+        return lambda steps: np.asarray(steps, dtype=float)
+
+    def top(self, group: list[CellData]) -> float:
+        """The end of the axis for a group of cells: the largest budget (in frames: x frame skip),
+        or the most training episodes any of them finished."""
+        if self.kind == "episodes":
+            return float(max((len(c.episodes) for c in group), default=1) or 1)
+        if self.kind == "frames":
+            return float(max(int(c.info["steps"]) * frame_skip(c) for c in group))
+        return float(max(int(c.info["steps"]) for c in group))
 
 
 # --- the study's numbers -----------------------------------------------------------------------
@@ -476,23 +559,29 @@ def write_report(study_dir: str | Path, out: str | Path | None = None) -> list[P
     for c in cells:
         s = c.status.get("state", "pending") if not c.done else "done"
         states[s] = states.get(s, 0) + 1
+    axis = Axis(str((spec.get("report") or {}).get("x_axis") or "steps"))
+    if axis.kind not in X_AXES:
+        raise RLStudyError(f"report.x_axis {axis.kind!r} in study.yaml: use one of {', '.join(X_AXES)}")
     rep.p(
         f"{len(cells)} cells ({', '.join(f'{v} {k}' for k, v in sorted(states.items()))}); scale "
-        f"{spec.get('scale', 1)}; evaluation: {_protocol(spec)}."
+        f"{spec.get('scale', 1)}; evaluation: {_protocol(spec)}. Curves are drawn against {axis.label}."
     )
+    grown = _grown_sentence(cells)
+    if grown:
+        rep.p(grown)
     rep.p(_statistics_note())
     envs = list(dict.fromkeys(c.env for c in cells))
     done = [c for c in cells if c.done]
     data = StudyData.of(envs, done)
     colours = figures.variant_colours(data.variants)
     js = _js_scores(data)
-    _reward_signal(rep, dest, data, colours)
-    _performance(rep, dest, data, spec, colours)
-    _behaviour(rep, dest, data, js, colours)
+    _reward_process(rep, dest, data, colours, axis)
+    normalised = _performance(rep, dest, data, spec, colours, axis)
+    actions = _behaviour(rep, dest, data, js, colours, axis)
     found = effects(data)
     inter = interactions(data)
     _on_off_policy(rep, data, found, inter)
-    _losses(rep, dest, data, colours)
+    _losses(rep, dest, data, colours, axis)
     _cost(rep, cells)
     _failed(rep, cells)
     md = dest / "report.md"
@@ -502,7 +591,8 @@ def write_report(study_dir: str | Path, out: str | Path | None = None) -> list[P
     path = dest / "report.json"
     doc = {
         "study": name,
-        "cells": {"total": len(cells), "states": states},
+        "cells": {"total": len(cells), "states": states, "list": [_cell_json(c) for c in cells]},
+        "x_axis": axis.kind,
         "statistics": {
             "confidence": stats.CONFIDENCE,
             "bootstrap_reps": stats.BOOTSTRAP_REPS,
@@ -516,12 +606,70 @@ def write_report(study_dir: str | Path, out: str | Path | None = None) -> list[P
             "final_return": _scores_json(data.final),
             "action_entropy": _scores_json(data.entropy),
             "js_from_twin": _scores_json(js),
+            "normalised": _scores_json(normalised),
         },
+        "actions": actions,
         "effects": [e.row() for e in found],
         "interaction": [i.row() for i in inter],
     }
     path.write_text(json.dumps(_number(doc), indent=1, allow_nan=False))
     return [md, page, path, *rep.figures]
+
+
+def _budget(entry: Any) -> dict[str, int | None]:
+    """A budget as ``{steps, episodes}``: status.json's ``grown_from`` entries are such mappings, or
+    plain step counts in folders written before episode budgets."""
+    if isinstance(entry, dict):
+        steps, episodes = entry.get("steps"), entry.get("episodes")
+        return {
+            "steps": None if steps is None else int(steps),
+            "episodes": None if episodes is None else int(episodes),
+        }
+    return {"steps": int(entry), "episodes": None}
+
+
+def _budget_text(b: dict[str, int | None]) -> str:
+    parts = [f"{b['steps']:,d} steps"] if b["steps"] is not None else []
+    parts += [f"{b['episodes']:,d} episodes"] if b["episodes"] is not None else []
+    return " / ".join(parts) or "?"
+
+
+def _grown(c: CellData) -> list[dict[str, int | None]]:
+    """The budgets a cell was planned for before it grew, oldest first ([] for a cell that never grew)."""
+    return [_budget(b) for b in c.status.get("grown_from") or []]
+
+
+def _cell_json(c: CellData) -> dict[str, Any]:
+    grown = _grown(c)
+    return {
+        "id": c.info["id"],
+        "env": c.env,
+        "variant": c.variant,
+        "seed": c.seed,
+        "state": c.status.get("state", "pending") if not c.done else "done",
+        "steps": int(c.info["steps"]),
+        "episodes": c.info.get("episodes"),
+        "grown_from": grown or None,
+    }
+
+
+def _grown_sentence(cells: list[CellData]) -> str | None:
+    """The cells continued from a checkpoint after their budget grew, or None."""
+    grown = [c for c in cells if _grown(c)]
+    if not grown:
+        return None
+    shown = []
+    for c in grown:
+        now = _budget({"steps": c.info["steps"], "episodes": c.info.get("episodes")})
+        shown.append(f"{c.info['id']} ({' -> '.join(_budget_text(b) for b in [*_grown(c), now])})")
+    one = len(grown) == 1
+    return (
+        f"{'One cell was' if one else f'{len(grown)} cells were'} continued from a checkpoint after "
+        f"{'its' if one else 'their'} budget grew: {', '.join(shown)}. "
+        f"{'Its' if one else 'Their'} schedules (learning rates, exploration, intrinsic coef) were "
+        f"re-planned over the new total from where {'it' if one else 'each'} stood, so "
+        f"{'its results are' if one else 'their results are'} not what a fresh run at that budget gives."
+    )
 
 
 def _scores_json(scores: dict[str, dict[str, PerSeed]]) -> dict[str, Any]:
@@ -562,37 +710,106 @@ def _protocol(spec: dict[str, Any]) -> str:
     return f"{ev.get('episodes', '?')} episodes of {kind} actions at the end of training, every cell alike"
 
 
-def _reward_signal(rep: Report, dest: Path, data: StudyData, colours: dict[str, str]) -> None:
-    rep.h(2, "1. Reward signal")
+def _reward_process(rep: Report, dest: Path, data: StudyData, colours: dict[str, str], axis: Axis) -> None:
+    rep.h(2, "1. Reward process")
+    rep.p(
+        "What the learner was paid per training episode: the extrinsic return (the game's score), the "
+        "intrinsic reward as paid (intrinsic_paid: the method's reward times its coef, divided by its "
+        "normaliser's scale where it normalises; off-policy, as a batch sampled while the steps were "
+        "collected would pay them) and the intrinsic share of all the reward paid, intrinsic / "
+        "(|extrinsic| + |intrinsic|) per episode, with the extrinsic reward as paid (extrinsic_paid: "
+        "sign-clipped on Atari, before any env reward normalisation). 0 is no intrinsic reward, 1 "
+        "nothing but. The table holds the last bin of each curve (the end of training), mean and "
+        "spread over seeds."
+    )
+    rows: list[list[Any]] = []
     for k, env in enumerate(data.envs):
         groups = data.cells[env]
         if not groups:
             continue
-        extrinsic, intrinsic = {}, {}
-        sentences = []
-        has_intrinsic = any(g[0].episodes and "intrinsic_return" in g[0].episodes[0] for g in groups.values())
+        extrinsic: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        paid: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        share: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        returns, shares, unpaid = [], [], []
         for variant, group in groups.items():
-            budget = int(group[0].info["steps"])
-            extrinsic[variant] = figures.binned([c.episodes for c in group], "return", budget)
+            top, maps = axis.top(group), [axis.map(c) for c in group]
+            episodes = [c.episodes for c in group]
+            extrinsic[variant] = figures.binned(episodes, "return", top, maps)
             last = figures.last_value(extrinsic[variant][1])
             if last is not None:
-                sentences.append(f"{variant} {last:.2f}")
-            if has_intrinsic:
-                intrinsic[variant] = figures.binned([c.episodes for c in group], "intrinsic_return", budget)
-        fig = figures.draw_reward_signal(env, extrinsic, intrinsic if has_intrinsic else None, colours)
+                returns.append(f"{variant} {last:.2f}")
+            logged = [bool(c.episodes) and "intrinsic_paid" in c.episodes[0] for c in group]
+            raw = any(c.episodes and "intrinsic_return" in c.episodes[0] for c in group)
+            if data.variants[variant].im != "none" and raw and not any(logged):
+                unpaid.append(variant)
+            row: list[Any] = [env, variant, len(group), Num(last), None, None, None, None]
+            if any(logged):
+                runs = [c for c, ok in zip(group, logged, strict=True) if ok]
+                rmaps = [m for m, ok in zip(maps, logged, strict=True) if ok]
+                paid[variant] = figures.binned([c.episodes for c in runs], "intrinsic_paid", top, rmaps)
+                xs, vals = [], []
+                for c, m in zip(runs, rmaps, strict=True):
+                    ext = "extrinsic_paid" if "extrinsic_paid" in c.episodes[0] else "return"
+                    xs.append(m(figures.column(c.episodes, "global_step")))
+                    vals.append(
+                        stats.intrinsic_share(
+                            figures.column(c.episodes, ext), figures.column(c.episodes, "intrinsic_paid")
+                        )
+                    )
+                share[variant] = figures.bin_values(xs, vals, top)
+                end_paid = figures.last_value(paid[variant][1])
+                end_share = figures.last_bin(share[variant][1])
+                row[4] = Num(end_paid, 3)
+                if end_share is not None:
+                    mean, low, high, n = end_share
+                    row[5:8] = [Num(mean, 3), Num(low, 3), Num(high, 3)]
+                    spread = f"seeds {100 * low:.1f}% to {100 * high:.1f}%" if n > 1 else "1 seed"
+                    shares.append(f"{variant} {100 * mean:.1f}% ({spread})")
+            rows.append(row)
+        fig = figures.draw_reward_process(env, extrinsic, paid or None, share or None, colours, axis.label)
         path = figures.save(fig, dest / f"reward_signal_{k}.png")
-        rep.img(path, f"{env}: training episode returns, mean over seeds, band min to max")
-        if sentences:
+        rep.img(
+            path,
+            f"{env}: per training episode, extrinsic return"
+            + (", intrinsic reward paid and its share of the reward paid" if paid else "")
+            + f", against {axis.label}; mean over seeds, band min to max",
+        )
+        if returns:
             rep.p(
-                f"On {env}, the mean training return in the last step bin with episodes: "
-                + "; ".join(sentences)
+                f"On {env}, the mean training return in the last bin with episodes: "
+                + "; ".join(returns)
                 + "."
             )
+        if shares:
+            rep.p(
+                f"On {env}, the intrinsic share of the reward paid at the end of training (last bin, mean "
+                "over seeds): " + "; ".join(shares) + "."
+            )
+        if unpaid:
+            rep.p(
+                f"On {env}, {names(unpaid)} logged no intrinsic_paid (runs from before it was logged): "
+                "only their raw, unweighted intrinsic return is known, so they have no paid curve or share."
+            )
+    rep.table(
+        "reward_process",
+        [
+            "env",
+            "algo-IM",
+            "seeds",
+            "extrinsic return (end)",
+            "intrinsic paid (end)",
+            "intrinsic share (end)",
+            "share min",
+            "share max",
+        ],
+        rows,
+    )
 
 
 def _performance(
-    rep: Report, dest: Path, data: StudyData, spec: dict[str, Any], colours: dict[str, str]
-) -> None:
+    rep: Report, dest: Path, data: StudyData, spec: dict[str, Any], colours: dict[str, str], axis: Axis
+) -> dict[str, dict[str, PerSeed]]:
+    """The performance section; returns the normalised final scores (env -> variant -> seed)."""
     rep.h(2, "2. Performance")
     rep.p("Final evaluation return per seed (the mean over the protocol's episodes), summarised over seeds.")
     iqms: dict[tuple[str, str], Estimate] = {}
@@ -609,8 +826,9 @@ def _performance(
         sentence = _ranking_sentence(env, data, {v: e for (e_, v), e in iqms.items() if e_ == env})
         if sentence:
             rep.p(sentence)
-    _learning_curves(rep, dest, data, spec, colours)
-    _improvement(rep, data)
+    _learning_curves(rep, dest, data, spec, colours, axis)
+    _improvement(rep, dest, data, colours)
+    normalised = _across_envs(rep, dest, data, spec, colours)
     refs = spec.get("references") or []
     if refs:
         rep.h(3, "Published reference scores")
@@ -633,6 +851,117 @@ def _performance(
             "Reference scores come from their sources' own budgets (frames as they count them), "
             "drawn beside this study's curves and labelled by budget; this study's budgets are in the cost table."
         )
+    return normalised
+
+
+RANGE_KINDS = {
+    "human": "human normalised (Atari-57 random and human scores)",
+    "solved": "min-max to random and solved (built-in convention)",
+    "study": "min-max to random and solved (the study file's scores)",
+}
+
+
+def _across_envs(
+    rep: Report, dest: Path, data: StudyData, spec: dict[str, Any], colours: dict[str, str]
+) -> dict[str, dict[str, PerSeed]]:
+    """rliable's aggregate view over the envs with a normalised score: IQM, mean, median and optimality
+    gap over (runs x envs) per variant, and the performance profile. Returns the normalised scores."""
+    stated = spec.get("scores") or {}
+    ranges = {env: stats.score_range(env, stated) for env in data.envs}
+    normalised: dict[str, dict[str, PerSeed]] = {}
+    for env, r in ranges.items():
+        if r is not None and any(data.final[env].values()):
+            normalised[env] = {
+                v: {s: r.normalise(x) for s, x in per.items()} for v, per in data.final[env].items() if per
+            }
+    rep.h(3, "Across envs: normalised scores")
+    rows = [
+        [env, Num(r.random, 1), Num(r.top, 1), RANGE_KINDS[r.kind]]
+        for env, r in ranges.items()
+        if r is not None
+    ]
+    if rows:
+        rep.table("score_ranges", ["env", "random (0)", "top (1)", "normalisation"], rows)
+    missing = [env for env, r in ranges.items() if r is None]
+    if missing:
+        rep.p(
+            f"{names(missing)} {'has' if len(missing) == 1 else 'have'} no random and solved scores "
+            "(write them under `scores:` in the study file), so no normalised score."
+        )
+    if len(normalised) < 2:
+        rep.p(
+            "Aggregates across envs need at least 2 envs with normalised scores; this study has "
+            f"{len(normalised)}, so its envs are compared one by one above."
+        )
+        return normalised
+    envs = list(normalised)
+    agg_rows: list[list[Any]] = []
+    profiles: dict[str, np.ndarray] = {}
+    iqms: list[tuple[str, float]] = []
+    partial = []
+    for name in data.variants:
+        if not all(name in normalised[env] for env in envs):
+            if any(name in normalised[env] for env in envs):
+                partial.append(name)
+            continue
+        seeds = sorted(set.intersection(*(set(normalised[env][name]) for env in envs)))
+        if not seeds:
+            partial.append(name)
+            continue
+        mat = np.array([[normalised[env][name][s] for env in envs] for s in seeds])  # (runs, envs)
+        profiles[name] = mat
+        agg = stats.aggregates(mat)
+        if agg["iqm"].value is not None:
+            iqms.append((name, agg["iqm"].value))
+        row: list[Any] = [name, len(envs), len(seeds)]
+        for key in stats.AGGREGATES:
+            row += [Num(agg[key].value, 3), CI(agg[key], 3)]
+        agg_rows.append(row)
+    headers = ["algo-IM", "envs", "seeds"]
+    for key in ("IQM", "mean", "median", "optimality gap"):
+        headers += [key, f"{key} 95% CI"]
+    rep.table("across_envs", headers, agg_rows)
+    rep.p(
+        f"Over {names(envs)}: each variant's normalised final scores as a (seeds x envs) matrix, for the "
+        "seeds every env has. IQM: the mean of the middle half of all its scores; mean: of the per-env "
+        "means; median: of the per-env means; optimality gap: the mean shortfall below 1 (lower is "
+        "better). Intervals: rliable's 95% stratified bootstrap (seeds resampled within each env), "
+        f"from {stats.MIN_SEEDS_FOR_INTERVAL} seeds. A difference between two variants is judged by the "
+        "probability of improvement and the seed-paired effects of section 4, not by these intervals."
+    )
+    if len(iqms) > 1:
+        groups = stats.rank(iqms)
+        top, low = groups[0], groups[-1]
+        if len(groups) == 1:
+            rep.p(
+                f"Across these envs, {names([v for v, _ in top])} tie with a normalised IQM of {top[0][1]:.3f}."
+            )
+        else:
+            rep.p(
+                f"Across these envs, the highest normalised IQM is {names([v for v, _ in top])}'s "
+                f"({top[0][1]:.3f}) and the lowest {names([v for v, _ in low])}'s ({low[0][1]:.3f})"
+                + (" (tied)" if len(top) > 1 or len(low) > 1 else "")
+                + "; 1 is the human (Atari) or solved score, 0 random play."
+            )
+    if partial:
+        rep.p(
+            f"{names(partial)}: not on every one of these envs (or no seed common to them), so no aggregate."
+        )
+    if profiles:
+        flat = np.concatenate([m.ravel() for m in profiles.values()])
+        taus = np.linspace(min(0.0, float(flat.min())), max(1.0, float(flat.max())), 101)
+        curves = {name: stats.performance_profile(mat, taus) for name, mat in profiles.items()}
+        fig = figures.draw_performance_profile(taus, curves, colours, "normalised final score (tau)")
+        path = figures.save(fig, dest / "performance_profile.png")
+        banded = any(c[1] is not None for c in curves.values())
+        rep.img(
+            path,
+            f"Performance profile over {len(envs)} envs: the share of a variant's runs (seeds x envs) whose "
+            "normalised final score exceeds tau"
+            + ("; bands: 95% stratified bootstrap" if banded else "")
+            + f" (no band under {stats.MIN_SEEDS_FOR_INTERVAL} seeds)",
+        )
+    return normalised
 
 
 def _ranking_sentence(env: str, data: StudyData, iqm: dict[str, Estimate]) -> str | None:
@@ -682,7 +1011,7 @@ def _best_mean(means: dict[tuple[str, str], Estimate], env: str, algo: str | Non
 
 
 def _learning_curves(
-    rep: Report, dest: Path, data: StudyData, spec: dict[str, Any], colours: dict[str, str]
+    rep: Report, dest: Path, data: StudyData, spec: dict[str, Any], colours: dict[str, str], axis: Axis
 ) -> None:
     refs = spec.get("references") or []
     for k, env in enumerate(data.envs):
@@ -695,7 +1024,8 @@ def _learning_curves(
             by_step = [{int(r["global_step"]): float(r["mean_return"]) for r in c.evals} for c in group]
             mat = np.array([[d[s] for s in common] for d in by_step])  # (seeds, points)
             point, low, high = stats.curve(mat, CURVE_REPS)
-            curves[variant] = figures.Curve(common, point, low, high)
+            at = np.mean([axis.map(c)(np.array(common, dtype=float)) for c in group], axis=0)
+            curves[variant] = figures.Curve([float(x) for x in at], point, low, high)
         if not curves:
             continue
         marks = [
@@ -706,22 +1036,25 @@ def _learning_curves(
             for r in refs
             if r["env"] == env
         ]
-        fig, _ = figures.draw_learning_curves(env, curves, marks, colours)
+        xlabel = axis.label + (" (mean over seeds at each evaluation)" if axis.kind == "episodes" else "")
+        fig, _ = figures.draw_learning_curves(env, curves, marks, colours, xlabel)
         path = figures.save(fig, dest / f"learning_curves_{k}.png")
         banded = [v for v, c in curves.items() if c.low is not None]
         rep.img(
             path,
-            f"{env}: learning curves from the periodic evaluations (IQM over seeds"
+            f"{env}: learning curves from the periodic evaluations against {axis.label} (IQM over seeds"
             + ("; bands: 95% CI" if banded else "")
             + f"; no band under {stats.MIN_SEEDS_FOR_INTERVAL} seeds); published references dashed, or "
             "as arrows at the edge when outside the study's range",
         )
 
 
-def _improvement(rep: Report, data: StudyData) -> None:
-    """P(IM > none) per IM variant over the envs as tasks (seeds present in both, every env)."""
+def _improvement(rep: Report, dest: Path, data: StudyData, colours: dict[str, str]) -> None:
+    """P(IM > none) per IM variant over the envs as tasks (seeds present in both, every env): a table,
+    sentences and rliable's figure."""
     rows: list[list[Any]] = []
     sentences: list[str] = []
+    drawn: dict[tuple[str, str], tuple[float, float | None, float | None]] = {}
     for name, v in data.variants.items():
         if v.im == "none":
             continue
@@ -741,6 +1074,7 @@ def _improvement(rep: Report, data: StudyData) -> None:
         assert p.value is not None
         label = v.im + v.params
         rows.append([v.algo, label, len(xs), n, Num(p.value, 3), CI(p, 3)])
+        drawn[(name, v.twin)] = (p.value, p.low, p.high)
         head = f"For {v.algo}, P({label} > none) = {p.value:.3f}"
         side = p.side(0.5)
         if side is None:
@@ -768,6 +1102,16 @@ def _improvement(rep: Report, data: StudyData) -> None:
         )
         for s in sentences:
             rep.p(s)
+        fig = figures.draw_improvement(drawn, colours)
+        path = figures.save(fig, dest / "improvement.png")
+        banded = any(lo is not None for _, lo, _ in drawn.values())
+        rep.img(
+            path,
+            "Probability of improvement of each IM variant over its no-IM twin, over the envs that have "
+            "both: point estimate as a tick"
+            + (", 95% stratified bootstrap interval as a bar" if banded else "")
+            + f" (no interval under {stats.MIN_SEEDS_FOR_INTERVAL} seeds); 0.5 dashed",
+        )
     else:
         rep.p(
             "The study has no intrinsic method beside none (or no finished pair), so there is nothing to compare."
@@ -792,26 +1136,150 @@ def _js_scores(data: StudyData) -> dict[str, dict[str, PerSeed]]:
     return out
 
 
+def _action_labels(group: list[CellData], n: int) -> list[str]:
+    """Action names from the cells' final evaluations (their indices where none fits)."""
+    for c in group:
+        labels = (c.final or {}).get("action_names")
+        if labels and len(labels) == n:
+            return [str(x) for x in labels]
+    return [str(i) for i in range(n)]
+
+
+def _training_shares(c: CellData, xmap: figures.XMap, top: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """(bin centres, bins x actions): the share of each action among the training actions that fell
+    in each bin of the x-axis (actions.csv's counts summed within the bin; nan where there are none)."""
+    rows = c.actions
+    if not rows:
+        return None
+    keys = sorted((k for k in rows[0] if k.startswith("action_")), key=lambda k: int(k.split("_")[1]))
+    if not keys:
+        return None
+    counts = np.array([[float(r[k] or 0) for k in keys] for r in rows])
+    centres, idx = figures.bin_index(xmap(figures.column(rows, "global_step")), top)
+    out = np.full((figures.CURVE_BINS, len(keys)), np.nan)
+    for b in range(figures.CURVE_BINS):
+        total = counts[idx == b].sum(axis=0)
+        if total.sum() > 0:
+            out[b] = total / total.sum()
+    return centres, out
+
+
+def _spread(values: list[np.ndarray]) -> dict[str, Any]:
+    """Mean, min and max over seeds (the first axis) of equal-shaped arrays, nan-aware."""
+    mat = np.array(values, dtype=float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return {
+            "mean": np.nanmean(mat, axis=0).tolist(),
+            "min": np.nanmin(mat, axis=0).tolist(),
+            "max": np.nanmax(mat, axis=0).tolist(),
+        }
+
+
+def _actions_over_training(
+    rep: Report, dest: Path, k: int, env: str, data: StudyData, axis: Axis
+) -> dict[str, Any]:
+    """The figure of action shares over training for one env; returns its numbers per variant."""
+    groups = data.cells[env]
+    curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    labels: dict[str, list[str]] = {}
+    out: dict[str, Any] = {}
+    for variant, group in groups.items():
+        top = axis.top(group)
+        per = [(c, _training_shares(c, axis.map(c), top)) for c in group]
+        found = [(c, r) for c, r in per if r is not None]
+        widths = {r[1].shape[1] for _, r in found}
+        if not found or len(widths) != 1:
+            continue
+        x = found[0][1][0]
+        mat = np.stack([r[1] for _, r in found])  # (seeds, bins, actions)
+        curves[variant] = (x, mat)
+        labels[variant] = _action_labels(group, mat.shape[2])
+        out[variant] = {
+            "labels": labels[variant],
+            "x": x.tolist(),
+            "seeds": [c.seed for c, _ in found],
+            **_spread(list(mat)),
+        }
+    if curves:
+        fig = figures.draw_action_curves(env, curves, labels, axis.label)
+        path = figures.save(fig, dest / f"action_curves_{k}.png")
+        rep.img(
+            path,
+            f"{env}: share of each action among the training actions (actions.csv) against {axis.label}, "
+            "one panel per variant; mean over seeds, band min to max",
+        )
+    return out
+
+
+def _actions_by_algorithm(rep: Report, dest: Path, k: int, env: str, data: StudyData) -> dict[str, Any]:
+    """The figure in the style of the thesis's 5.1-5.3 for one env: a panel per algorithm, a bar per
+    IM method for each action's share in the final evaluations, the seeds' spread as error bars.
+    Returns the numbers per variant."""
+    shares = data.shares[env]
+    if not shares:
+        return {}
+    sizes = [len(next(iter(per.values()))) for per in shares.values()]
+    width = max(set(sizes), key=sizes.count)  # the env's action count (a variant with another is left out)
+    panels: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    out: dict[str, Any] = {}
+    ims: list[str] = []
+    labels: list[str] = []
+    for variant, per in shares.items():
+        values = [per[s] for s in sorted(per)]
+        if len(values[0]) != width:
+            continue
+        v = data.variants[variant]
+        im = v.im + v.params
+        mat = np.array(values)
+        panels.setdefault(v.algo, {})[im] = (mat.mean(axis=0), mat.min(axis=0), mat.max(axis=0))
+        ims.append(im)
+        labels = labels or _action_labels(data.cells[env][variant], width)
+        out[variant] = {
+            "algo": v.algo,
+            "im": im,
+            "labels": _action_labels(data.cells[env][variant], width),
+            "per_seed": {str(s): per[s].tolist() for s in sorted(per)},
+            "mean": mat.mean(axis=0).tolist(),
+            "min": mat.min(axis=0).tolist(),
+            "max": mat.max(axis=0).tolist(),
+        }
+    fig = figures.draw_action_bars(env, panels, labels, figures.variant_colours(ims))
+    path = figures.save(fig, dest / f"actions_by_algo_{k}.png")
+    rep.img(
+        path,
+        f"{env}: share of each action in the final evaluations, one panel per algorithm and a bar per IM "
+        "method (mean over seeds; error bars from the lowest to the highest seed)",
+    )
+    return out
+
+
 def _behaviour(
-    rep: Report, dest: Path, data: StudyData, js_all: dict[str, dict[str, PerSeed]], colours: dict[str, str]
-) -> None:
+    rep: Report,
+    dest: Path,
+    data: StudyData,
+    js_all: dict[str, dict[str, PerSeed]],
+    colours: dict[str, str],
+    axis: Axis,
+) -> dict[str, Any]:
+    """The behaviour section; returns the action shares behind its figures (``training`` and
+    ``final``: env -> variant -> numbers)."""
     rep.h(2, "3. Behaviour")
     rows: list[list[Any]] = []
     sentences: list[str] = []
+    actions: dict[str, Any] = {"training": {}, "final": {}}
     for k, env in enumerate(data.envs):
         groups = data.cells[env]
+        actions["training"][env] = _actions_over_training(rep, dest, k, env, data, axis)
         bars = {}
         for variant, per in data.shares[env].items():
             values = np.mean(list(per.values()), axis=0)
-            first = groups[variant][0].final or {}
-            labels = first.get("action_names")
-            if not labels or len(labels) != len(values):
-                labels = [str(i) for i in range(len(values))]
-            bars[variant] = (values, list(labels))
+            bars[variant] = (values, _action_labels(groups[variant], len(values)))
         if bars:
             fig = figures.draw_actions(env, bars, colours)
             path = figures.save(fig, dest / f"actions_{k}.png")
             rep.img(path, f"{env}: share of each action by name in the final evaluations")
+        actions["final"][env] = _actions_by_algorithm(rep, dest, k, env, data)
         entropies: list[tuple[str, float]] = []
         for variant, group in groups.items():
             finals = [c.final for c in group if c.final]
@@ -865,6 +1333,7 @@ def _behaviour(
     )
     for s in sentences:
         rep.p(s)
+    return actions
 
 
 def _js_sentence(env: str, variant: str, twin: str, est: Estimate, floor: float | None) -> str:
@@ -1034,7 +1503,7 @@ def _interaction_sentence(i: Interaction) -> str:
     return head + ": " + cannot_tell(e, "whether the two learners respond differently") + "."
 
 
-def _losses(rep: Report, dest: Path, data: StudyData, colours: dict[str, str]) -> None:
+def _losses(rep: Report, dest: Path, data: StudyData, colours: dict[str, str], axis: Axis) -> None:
     skip = {"global_step", "update", "wall_time_s", "sps"}
     first = True
     for k, env in enumerate(data.envs):
@@ -1052,11 +1521,14 @@ def _losses(rep: Report, dest: Path, data: StudyData, colours: dict[str, str]) -
             for variant, group in groups.items():
                 if group[0].updates and term in group[0].updates[0]:
                     series.setdefault(term, {})[variant] = figures.binned(
-                        [c.updates for c in group], term, int(group[0].info["steps"])
+                        [c.updates for c in group], term, axis.top(group), [axis.map(c) for c in group]
                     )
-        fig = figures.draw_losses(env, terms, series, colours)
+        fig = figures.draw_losses(env, terms, series, colours, axis.label)
         path = figures.save(fig, dest / f"losses_{k}.png", dpi=80)
-        rep.img(path, f"{env}: named loss terms per update, one colour per variant in every panel")
+        rep.img(
+            path,
+            f"{env}: named loss terms per update against {axis.label}, one colour per variant in every panel",
+        )
 
 
 def _cost(rep: Report, cells: list[CellData]) -> None:
@@ -1077,11 +1549,20 @@ def _cost(rep: Report, cells: list[CellData]) -> None:
                 Num(wall, 1),
                 Num(sps, 0),
                 c.status.get("attempt"),
+                _grown(c)[0]["steps"] if _grown(c) else None,
             ]
         )
-    rep.table("cost", ["cell", "state", "steps", "wall time (s)", "steps per second", "attempts"], rows)
+    rep.table(
+        "cost",
+        ["cell", "state", "steps", "wall time (s)", "steps per second", "attempts", "first budget"],
+        rows,
+    )
     if walls:
         rep.p(f"The cells ran {sum(walls):.1f} s in all (wall time of their processes, over every attempt).")
+    if any(c.status.get("grown_from") for c in cells):
+        rep.p(
+            "First budget: the steps a cell that was continued after its budget grew was first planned for."
+        )
 
 
 def _failed(rep: Report, cells: list[CellData]) -> None:

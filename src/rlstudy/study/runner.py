@@ -15,14 +15,15 @@ algo, intrinsic, seed, steps, params, overrides) and one run directory per cell 
 | ``errors`` | every attempt's error, oldest first |
 | ``pid``, ``host`` | the process that ran (or runs) the cell |
 | ``fingerprint`` | a hash of the cell's resolved config (``study/plan.py``) |
-| ``grown_from`` | the budgets the cell was planned for before ``--grow`` raised them |
+| ``grown_from`` | the budgets (``{steps, episodes}``) the cell was planned for before ``--grow`` raised them |
 
 Each cell runs in a process of its own (runs set process-wide state: seeds, torch threads). A cell
 with a checkpoint resumes from its newest one, exactly (``rlstudy.load(dir).train(until=steps)``);
 a finished cell is skipped. A cell whose process dies or raises is started again, from its newest
 checkpoint, up to ``retries`` times, then recorded as failed while the rest of the study goes on.
 SIGINT / SIGTERM / SIGHUP stop the study: every running cell is asked to stop (it saves a checkpoint
-first).
+first). On Ray, each cell is a task declaring the CPUs (its torch threads) and GPUs it uses, and
+every node must see the study folder at the same path: checked before any cell starts.
 
 One process at a time: the driver holds ``study.lock`` in the study folder and each worker holds
 ``lease.json`` in its cell (``study/lease.py``); a second driver, or a rerun while a worker still
@@ -54,7 +55,7 @@ import yaml
 from rlstudy.errors import RLStudyError
 from rlstudy.study import lease, plan
 from rlstudy.study.spec import Cell, Study, load_study
-from rlstudy.train.threads import auto_threads, usable_cores
+from rlstudy.train.threads import MAX_THREADS, auto_threads, usable_cores
 
 STATUS = "status.json"
 STATES = ("done", "running", "interrupted", "failed", "pending")
@@ -118,13 +119,21 @@ def steps_done(run_dir: Path) -> int:
     return best
 
 
+def reached(status: dict[str, Any], steps: int, episodes: int | None) -> bool:
+    """Whether a cell's status shows it at its budget: its steps, or its episodes when it has an
+    episode budget (whichever it reaches first ends it)."""
+    if int(status.get("steps", 0)) >= steps:
+        return True
+    return episodes is not None and int(status.get("episodes", 0)) >= episodes
+
+
 def cell_state(run_dir: Path, cell: Cell) -> str:
     status = read_status(run_dir)
     state = status.get("state")
     if state is None:
         return "pending"
-    if state == "done" and int(status.get("steps", 0)) < cell.steps:
-        return "interrupted"  # the budget grew: continue it
+    if state == "done" and not reached(status, cell.steps, cell.episodes):
+        return "interrupted"  # the budget grew (--grow): continue it
     return str(state)
 
 
@@ -170,8 +179,8 @@ def _run_cell(
     if cell.get("fingerprint"):
         common["fingerprint"] = cell["fingerprint"]
     grown = list(previous.get("grown_from", []))
-    if cell.get("grown_from"):
-        grown.append(int(cell["grown_from"]))
+    if cell.get("grown_from") and (not grown or grown[-1] != cell["grown_from"]):
+        grown.append(dict(cell["grown_from"]))  # once per growth, however many attempts it takes
     if grown:
         common["grown_from"] = grown
     agent: Any = None
@@ -193,16 +202,30 @@ def _run_cell(
                 quiet=True,
                 overwrite=True,
             )
-        write_status(run_dir, state="running", steps=agent.global_step, error=None, wall_s=wall, **common)
-        if agent.global_step < cell["steps"]:
-            agent.train(until=cell["steps"])
+        episodes = cell.get("episodes")
+        write_status(
+            run_dir,
+            state="running",
+            steps=agent.global_step,
+            episodes=agent.episodes,
+            error=None,
+            wall_s=wall,
+            **common,
+        )
+        if not reached({"steps": agent.global_step, "episodes": agent.episodes}, cell["steps"], episodes):
+            agent.train(until=cell["steps"], until_episodes=episodes)
         stopped = agent.stop_signal
-        steps = agent.global_step
+        steps, done_episodes = agent.global_step, agent.episodes
         agent.close()
         agent = None
         if stopped is not None:
             write_status(
-                run_dir, state="interrupted", steps=steps, wall_s=wall + time.time() - started, **common
+                run_dir,
+                state="interrupted",
+                steps=steps,
+                episodes=done_episodes,
+                wall_s=wall + time.time() - started,
+                **common,
             )
             return 128 + int(stopped)
         # The final evaluation runs on the checkpoint as saved, so a resumed cell evaluates exactly
@@ -215,6 +238,7 @@ def _run_cell(
             run_dir,
             state="done",
             steps=steps,
+            episodes=done_episodes,
             final_eval={
                 "path": f"eval/eval_step{result['global_step']}.json",
                 "mean_return": result["mean_return"],
@@ -349,7 +373,7 @@ def check_leases(study: Study, folder: Path, wait_s: float = ORPHAN_WAIT_S) -> N
 
 def check_drift(
     study: Study, folder: Path, rerun_changed: bool, grow: bool
-) -> tuple[dict[str, str], dict[str, int]]:
+) -> tuple[dict[str, str], dict[str, dict[str, int | None]]]:
     """Compare every started cell's saved config with the plan the study file gives it now.
     Returns (fingerprint per cell, old budget per cell allowed to grow); a changed cell is refused in
     one line naming it and its changed keys, unless ``rerun_changed`` (its folder is cleared, so it
@@ -357,7 +381,7 @@ def check_drift(
     import shutil
 
     prints: dict[str, str] = {}
-    grown: dict[str, int] = {}
+    grown: dict[str, dict[str, int | None]] = {}
     changed: list[tuple[Cell, list[tuple[str, Any, Any]]]] = []
     for c in study.cells:
         new = plan.plan_of(c.as_dict(), study.base)
@@ -384,7 +408,7 @@ def check_drift(
         )
     if growing and not grow:
         shown = "; ".join(
-            f"{c.id} ({plan.show([x for x in d if x[0] == 'train.total_steps'])})" for c, d in growing[:3]
+            f"{c.id} ({plan.show([x for x in d if x[0] in plan.GROWING])})" for c, d in growing[:3]
         )
         more = f"; and {len(growing) - 3} more" if len(growing) > 3 else ""
         raise RLStudyError(
@@ -392,8 +416,9 @@ def check_drift(
             "continues them from their checkpoints with schedules re-planned over the new total "
             "(not what a fresh run at that budget gives), --rerun-changed trains them again from scratch"
         )
-    for c, d in growing:
-        grown[c.id] = int(next(o for k, o, _ in d if k == "train.total_steps"))
+    for c, _ in growing:
+        old = plan.saved_plan(folder / c.id) or {}
+        grown[c.id] = {"steps": old.get("train.total_steps"), "episodes": old.get("train.total_episodes")}
     return prints, grown
 
 
@@ -437,15 +462,18 @@ def run_study(
     log: Callable[[str], None] | None = None,
     rerun_changed: bool = False,
     grow: bool = False,
+    gpus_per_cell: float | None = None,
 ) -> dict[str, Any]:
     """Train every cell of a study that is not done yet; returns ``{"out", "states": {id: state},
     "interrupted"}``. Running it again skips finished cells and resumes unfinished ones.
 
-    ``workers``: cells in flight at once (default: the cores this process may use locally; for Ray,
-    the cluster's CPUs over each cell's). ``dry_run`` prints one line per cell and its budget and
-    writes nothing. A started cell the study file now plans otherwise is refused unless
-    ``rerun_changed`` (train it again from scratch) or, when only its budget grew, ``grow``
-    (continue it; see the module's docstring)."""
+    ``out`` is made absolute against the current directory (Ray tasks run elsewhere). ``workers``:
+    cells in flight at once (default: the cores this process may use locally; for Ray, the
+    cluster's CPUs). ``gpus_per_cell`` (Ray only): GPUs each cell's task declares when the study's
+    device is cuda (or auto on a cluster with GPUs); default 1, a fraction lets several cells share
+    a GPU. ``dry_run`` prints one line per cell and its budget and writes nothing. A started cell
+    the study file now plans otherwise is refused unless ``rerun_changed`` (train it again from
+    scratch) or, when only its budget grew, ``grow`` (continue it; see the module's docstring)."""
     say = log or (lambda line: print(line, file=sys.stderr))
     if backend not in ("local", "ray"):
         raise RLStudyError(f"unknown backend {backend!r}; use local or ray")
@@ -453,9 +481,12 @@ def run_study(
         raise RLStudyError(f"--retries must be at least 0, got {retries}")
     if workers is not None and workers < 1:
         raise RLStudyError(f"--workers must be at least 1, got {workers}")
+    if gpus_per_cell is not None:
+        check_gpus_per_cell(gpus_per_cell, backend)
     study = load_study(study_file, scale=scale)
     factor = study.spec.scale if scale is None else scale
-    folder = Path(out) if out is not None else Path("studies") / study.spec.name
+    folder = Path(out).expanduser() if out is not None else Path("studies") / study.spec.name
+    folder = Path(os.path.abspath(folder))  # before any task sees it: a Ray worker runs elsewhere
     if dry_run:
         width = max(len(c.id) for c in study.cells)
         for c in study.cells:
@@ -484,8 +515,13 @@ def run_study(
             threads = max(1, min(default_workers() // n, auto_threads(True)))
             launcher: Any = _LocalPool(n)
         else:
-            launcher = _RayPool(ray_address, workers, study.spec.device)
+            launcher = _RayPool(ray_address, workers, study.spec.device, gpus_per_cell)
             threads = launcher.threads
+            try:
+                launcher.check_folder(folder)
+            except BaseException:
+                launcher.shut_down()
+                raise
         extra = {
             c.id: {
                 "fingerprint": prints[c.id],
@@ -636,16 +672,90 @@ class _LocalPool:
         pass
 
 
+def check_gpus_per_cell(value: float, backend: str) -> None:
+    """``--gpus-per-cell``: Ray's own rule, a fraction of one GPU (several cells share it) or a whole
+    number of GPUs; only the Ray backend declares GPUs."""
+    if backend != "ray":
+        raise RLStudyError("--gpus-per-cell is for the ray backend (local cells share the machine's GPUs)")
+    if not (0 < value <= 1 or (value >= 1 and float(value).is_integer())):
+        raise RLStudyError(
+            f"--gpus-per-cell must be a fraction in (0, 1] or a whole number of GPUs, got {value:g}"
+        )
+
+
 def _ray_cell(args: tuple[Any, ...]) -> int:
+    cell = args[0]
+    _wait_for_earlier_attempt(Path(args[1]) / cell["id"] / LEASE, cell)
     return run_cell(*args)
 
 
-class _RayPool:
-    """Each cell a Ray task declaring its CPUs (and a GPU when the study's device asks for CUDA);
-    ``max_calls=1`` gives every cell a fresh worker process. Retries are the study's, from the
-    cell's checkpoint, so a worker that dies counts once whichever way it died."""
+def _wait_for_earlier_attempt(path: Path, cell: dict[str, Any], wait_s: float = ORPHAN_WAIT_S) -> None:
+    """A retry may start while the attempt the driver wrote off (its node lost to Ray) still holds
+    the cell's lease in a worker process of this host that is stopping. The driver retries only an
+    attempt it has written off, so a live holder on this host that works for this same driver is
+    such an attempt: wait for it to go (up to ``wait_s``) rather than refuse the cell as held. A
+    holder of another driver is refused by ``run_cell``; one on another host is waited for there
+    until its heartbeat stops (``lease.acquire``'s ``wait_remote_s``)."""
+    me = (cell.get("driver_pid"), cell.get("driver_host"), socket.gethostname())
+    deadline = time.time() + wait_s
+    while time.time() < deadline:
+        info = lease.read_lease(path)
+        if info is None or info["state"] == "stale":
+            return
+        if (info.get("driver_pid"), info.get("driver_host"), info.get("host")) != me:
+            return
+        time.sleep(0.2)
 
-    def __init__(self, address: str | None, workers: int | None, device: str) -> None:
+
+def ray_resources(
+    nodes: list[dict[str, Any]], workers: int | None, device: str, gpus_per_cell: float | None
+) -> tuple[int, int, float]:
+    """(cells in flight, torch threads of an image-observation cell, GPUs per cell) on the alive
+    nodes of ``ray.nodes()``. A task must fit on one node: threads never exceed the largest node's
+    CPUs (nor ``MAX_THREADS``, as locally), while the cells in flight default to the CPUs of all
+    nodes together. A vector-observation cell takes one thread (``cell_threads``) and each task
+    declares the threads its cell uses."""
+    alive = [n for n in nodes if n.get("Alive", n.get("alive", False))]
+    cpus = [float(n.get("Resources", {}).get("CPU", 0.0)) for n in alive]
+    gpus = [float(n.get("Resources", {}).get("GPU", 0.0)) for n in alive]
+    largest, total = int(max(cpus, default=0.0)), int(sum(cpus))
+    if largest < 1:
+        raise RLStudyError(
+            "the Ray cluster has no node with a whole CPU to run a cell on; start its nodes with "
+            "`ray start ... --num-cpus N`"
+        )
+    capacity = workers or total
+    threads = max(1, min(largest, total // capacity, MAX_THREADS))
+    gpu = 0.0
+    if device == "cuda" or (device == "auto" and (gpus_per_cell is not None or sum(gpus) > 0)):
+        gpu = 1.0 if gpus_per_cell is None else float(gpus_per_cell)
+        if not any(c >= 1 and g >= gpu for c, g in zip(cpus, gpus, strict=True)):
+            most = max((g for c, g in zip(cpus, gpus, strict=True) if c >= 1), default=0.0)
+            raise RLStudyError(
+                f"the study's cells run on CUDA (device {device}, {gpu:g} GPU per cell) but no node of "
+                f"the Ray cluster has a CPU and {gpu:g} GPU(s) (the most beside a CPU: {most:g}); start "
+                "GPU nodes, lower --gpus-per-cell, or write `device: cpu` in the study file"
+            )
+    elif gpus_per_cell is not None:
+        raise RLStudyError(
+            f"--gpus-per-cell {gpus_per_cell:g}: the study's cells run on the CPU (device {device}); "
+            "write `device: cuda` (or auto) in the study file to run them on GPUs"
+        )
+    return capacity, threads, gpu
+
+
+class _RayPool:
+    """Each cell a Ray task declaring the CPUs its cell uses (its torch threads) and, when the
+    study's device runs cells on CUDA, its GPUs; ``max_calls=1`` gives every cell a fresh worker
+    process. Retries are the study's, from the cell's checkpoint, so a worker that dies counts once
+    whichever way it died."""
+
+    CHECK_S = 120.0
+    """How long the check that every node sees the study folder waits for the nodes' answers."""
+
+    def __init__(
+        self, address: str | None, workers: int | None, device: str, gpus_per_cell: float | None = None
+    ) -> None:
         try:
             import ray
         except ImportError:
@@ -654,34 +764,88 @@ class _RayPool:
             ) from None
         self.ray = ray
         self.address = address
-        self.workers = workers
-        self.gpu = 1 if device == "cuda" else 0
-        self.threads = 1
-        self.capacity = 1
         self._started_here = False
-        self._init()
-
-    def _init(self) -> None:
-        ray = self.ray
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
-            if self.address is not None:
-                ray.init(address=self.address, **kwargs)
+            if address is not None:
+                ray.init(address=address, **kwargs)
             else:
                 ray.init(**kwargs)
             self._started_here = True
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        self.capacity = self.workers or cpus
-        self.threads = max(1, cpus // self.capacity)
-        self.remote = ray.remote(num_cpus=self.threads, num_gpus=self.gpu, max_calls=1, max_retries=0)(
-            _ray_cell
-        )
+        try:
+            self.capacity, self.threads, self.gpus = ray_resources(
+                ray.nodes(), workers, device, gpus_per_cell
+            )
+        except BaseException:
+            self.shut_down()
+            raise
+        self.remote = ray.remote(num_cpus=1, num_gpus=self.gpus, max_calls=1, max_retries=0)(_ray_cell)
+
+    def task_options(self, threads: int) -> dict[str, Any]:
+        """The resources a cell's task declares: its torch threads as CPUs, and the study's GPUs."""
+        return {"num_cpus": threads, "num_gpus": self.gpus}
+
+    def check_folder(self, folder: Path, read_as: Path | None = None) -> None:
+        """Before any cell starts: a marker with a random token written into the study folder, read
+        back by one small task pinned to each alive node; a node that cannot read it is named in one
+        line (the folder must be on storage every node mounts at the same path). ``read_as``: where
+        the nodes look for the folder (default ``folder``; a test points it elsewhere)."""
+        import uuid
+
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        ray = self.ray
+        token = uuid.uuid4().hex
+        marker = folder / f".nodes-see-{token}"
+        marker.write_text(token)
+
+        def sees(path: str, token: str) -> bool:  # shipped by value: the probe imports no torch
+            try:
+                with open(path) as f:
+                    return f.read() == token
+            except OSError:
+                return False
+
+        probe = ray.remote(num_cpus=0, max_retries=0)(sees)
+        where = str((read_as if read_as is not None else folder) / marker.name)
+        refs: dict[Any, dict[str, Any]] = {}
+        try:
+            for node in ray.nodes():
+                if node.get("Alive"):
+                    strategy = NodeAffinitySchedulingStrategy(node["NodeID"], soft=False)
+                    refs[probe.options(scheduling_strategy=strategy).remote(where, token)] = node
+            blind: list[str] = []
+            ready, late = ray.wait(list(refs), num_returns=len(refs), timeout=self.CHECK_S)
+            for ref, node in refs.items():
+                name = f"{node.get('NodeManagerAddress')} (node {str(node['NodeID'])[:12]})"
+                if ref in late:
+                    blind.append(f"{name}, which did not answer within {self.CHECK_S:g} s")
+                    continue
+                try:
+                    seen = bool(ray.get(ref))
+                except ray.exceptions.RayError as e:
+                    blind.append(f"{name}, which could not run the check ({type(e).__name__})")
+                    continue
+                if not seen:
+                    blind.append(name)
+            for ref in late:
+                with contextlib.suppress(ray.exceptions.RayError, ValueError):
+                    ray.cancel(ref, force=True)
+        finally:
+            marker.unlink(missing_ok=True)
+        if blind:
+            more = f" and {len(blind) - 1} other node(s)" if len(blind) > 1 else ""
+            raise RLStudyError(
+                f"study folder {folder} is not visible from Ray node {blind[0]}{more}: the study folder "
+                "must be on storage every node mounts at the same path (NFS, or the same mount on each "
+                "node); give --out that path"
+            )
 
     def start_up(self) -> None:
         pass
 
     def submit(self, args: tuple[Any, ...], cell: dict[str, Any]) -> Any:
-        return self.remote.remote(args)
+        return self.remote.options(**self.task_options(int(args[4]))).remote(args)
 
     def finished(self, running: dict[str, Any]) -> list[tuple[str, int | None]]:
         refs = list(running.values())
@@ -712,6 +876,7 @@ class _RayPool:
     def shut_down(self) -> None:
         if self._started_here:
             self.ray.shutdown()
+            self._started_here = False
 
 
 def _alive(status: dict[str, Any]) -> bool:
@@ -733,7 +898,7 @@ def study_rows(out: str | Path) -> list[dict[str, Any]]:
         run_dir = folder / c["id"]
         status = read_status(run_dir)
         state = status.get("state", "pending")
-        if state == "done" and int(status.get("steps", 0)) < int(c["steps"]):
+        if state == "done" and not reached(status, int(c["steps"]), c.get("episodes")):
             state = "interrupted"
         if state == "running" and not _alive(status):
             state = "stopped"  # its process is gone: the next `rlstudy study` resumes it

@@ -10,8 +10,10 @@ What the study itself decides for every cell (algorithm, env, intrinsic method, 
 evaluation protocol, checkpointing) is written in the study's own fields only: the config keys behind
 them (``STUDY_OWNED``) are refused in ``set`` and as ``params`` axes, naming the field to use, so no
 setting is overridden without a word. Names that match nothing are refused too, with the nearest
-valid one: a ``budget.env`` key or a reference's env outside ``grid.env``, an ``exclude`` rule that
-matches no cell.
+valid one: a ``budget.env`` or ``scores`` key or a reference's env outside ``grid.env``, an ``exclude``
+rule that matches no cell. Two fields shape only the report: ``scores`` (the random and solved scores
+an env's normalised score runs between, for the aggregate across envs) and ``report.x_axis`` (what
+every curve is drawn against).
 
 ```yaml
 name: smoke
@@ -26,19 +28,22 @@ grid:
 budget: {steps: 100000, family: {atari: 1000000}, env: {CartPole-v1: 50000}}
 eval: {every: 10000, episodes: 10, deterministic: true, epsilon: 0.05}
 exclude: [{algo: dqn, env: Pendulum-v1}]
+scores: {CartPole-v1: {random: 22, solved: 500}}   # normalised 0 and 1 (Atari: built-in human scores)
+report: {x_axis: steps}           # or frames (steps x the env's frame skip), episodes
 ```
 """
 
 from __future__ import annotations
 
 import re
+import typing
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from rlstudy.errors import ConfigError, did_you_mean
 
@@ -72,19 +77,53 @@ class Grid(_Strict):
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
 
 
+class EnvBudget(_Strict):
+    steps: int | None = Field(None, ge=1)
+    """Environment steps (else the family's or ``budget.steps``)."""
+    episodes: int | None = Field(None, ge=1)
+    """Training episodes (else ``budget.episodes``)."""
+
+
 class Budget(_Strict):
     steps: int = Field(100_000, ge=1)
-    """Environment steps per cell (over all of its envs) unless a family or env entry says otherwise."""
+    """Environment steps per cell (over all of its envs) unless a family or env entry says otherwise.
+    With an episode budget: the most steps a cell may take, and the horizon its schedules anneal over."""
+    episodes: int | None = Field(None, ge=1)
+    """Training episodes per cell (every env's episodes count, as ``rlstudy train --episodes``): a
+    cell ends at whichever of its step and episode budgets it reaches first. None: steps only."""
     family: dict[str, int] = Field(default_factory=dict)
     """Steps per env family: classic, atari, mujoco."""
-    env: dict[str, int] = Field(default_factory=dict)
-    """Steps per env id (wins over the family)."""
+    env: dict[str, int | EnvBudget] = Field(default_factory=dict)
+    """Per env id (wins over the family): a number of steps, or ``{steps: N, episodes: M}``."""
+
+    @field_validator("env", mode="before")
+    @classmethod
+    def _entries(cls, v: Any) -> Any:
+        if not isinstance(v, dict):
+            return v
+        for key, entry in v.items():
+            if isinstance(entry, dict):
+                for k in entry:
+                    if k not in EnvBudget.model_fields:
+                        raise ValueError(
+                            f"unknown key {k!r} in budget.env.{key}{did_you_mean(str(k), EnvBudget.model_fields)}"
+                            "; valid: steps, episodes"
+                        )
+                    n = entry[k]
+                    if n is not None and (not isinstance(n, int) or isinstance(n, bool) or n < 1):
+                        raise ValueError(f"budget.env.{key}.{k} must be a positive integer, got {n!r}")
+            elif not isinstance(entry, int) or isinstance(entry, bool):
+                raise ValueError(
+                    f"budget.env.{key} must be a number of steps or a mapping {{steps: N, episodes: M}}, "
+                    f"got {entry!r}"
+                )
+        return v
 
     @field_validator("family", "env")
     @classmethod
-    def _positive(cls, v: dict[str, int]) -> dict[str, int]:
+    def _positive(cls, v: dict[str, Any]) -> dict[str, Any]:
         for key, steps in v.items():
-            if steps < 1:
+            if isinstance(steps, int) and steps < 1:
                 raise ValueError(f"the budget for {key} must be a positive number of steps, got {steps}")
         return v
 
@@ -127,6 +166,27 @@ class Reference(_Strict):
     """Algorithm the score is for, if any."""
 
 
+class ScoreRange(_Strict):
+    """The two scores an env's normalised score runs between: (score - random) / (solved - random)."""
+
+    random: float
+    """Mean return of a uniformly random policy (normalised 0)."""
+    solved: float
+    """Mean return that counts as solving the env (normalised 1; for Atari, the human score)."""
+
+    @model_validator(mode="after")
+    def _apart(self) -> ScoreRange:
+        if self.random == self.solved:
+            raise ValueError(f"random and solved must differ (both {self.random:g})")
+        return self
+
+
+class ReportOptions(_Strict):
+    x_axis: Literal["steps", "frames", "episodes"] = "steps"
+    """What every curve of the report is drawn against: env steps, frames (steps x the frame skip of
+    the cell's config, 4 for ALE v5 games by default, 1 elsewhere) or training episodes."""
+
+
 class StudySpec(_Strict):
     name: str = Field(min_length=1)
     """Study name (the default output folder is ``studies/<name>``)."""
@@ -152,6 +212,12 @@ class StudySpec(_Strict):
     """Cells to skip: each entry matches on any of algo, env, intrinsic, seed and the params keys."""
     references: list[Reference] = Field(default_factory=list)
     """Published scores drawn beside the study's own, labelled by budget."""
+    scores: dict[str, ScoreRange] = Field(default_factory=dict)
+    """Per env id of the grid, the random and solved scores of its normalised score, for the report's
+    aggregate across envs. Built in (``study.stats.score_range``): Atari games' published random
+    and human scores, CartPole-v1 and Pendulum-v1's stated conventions; an entry here wins."""
+    report: ReportOptions = Field(default_factory=lambda: ReportOptions())
+    """How the report draws: ``x_axis`` of every curve."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +231,8 @@ class Cell:
     steps: int
     params: tuple[tuple[str, Any], ...] = ()
     overrides: tuple[str, ...] = field(default=(), compare=False)
+    episodes: int | None = None
+    """Training episodes (None: the budget is ``steps`` alone, else ``steps`` is its cap)."""
 
     @property
     def id(self) -> str:
@@ -190,6 +258,7 @@ class Cell:
             "intrinsic": self.intrinsic,
             "seed": self.seed,
             "steps": self.steps,
+            "episodes": self.episodes,
             "params": dict(self.params),
             "overrides": list(self.overrides),
         }
@@ -228,8 +297,14 @@ def _check_keys(data: Any, model: type[BaseModel], path: str) -> None:
                 f"valid keys here: {', '.join(model.model_fields)}"
             )
         ann = model.model_fields[key].annotation
+        where = f"{path}.{key}" if path else str(key)
         if isinstance(ann, type) and issubclass(ann, BaseModel):
-            _check_keys(value, ann, f"{path}.{key}" if path else key)
+            _check_keys(value, ann, where)
+        elif typing.get_origin(ann) is dict and isinstance(value, dict):  # {name: model}: each entry
+            item = typing.get_args(ann)[1]
+            if isinstance(item, type) and issubclass(item, BaseModel):
+                for name, entry in value.items():
+                    _check_keys(entry, item, f"{where}.{name}")
 
 
 def parse_spec(data: Any, where: str = "study") -> StudySpec:
@@ -249,11 +324,22 @@ def parse_spec(data: Any, where: str = "study") -> StudySpec:
 
 
 def budget_for(spec: StudySpec, env_id: str, scale: float) -> int:
+    """Environment steps of a cell on ``env_id`` (its cap when it also has an episode budget)."""
     from rlstudy.config.defaults import env_family
 
     b = spec.budget
-    steps = b.env.get(env_id, b.family.get(env_family(env_id), b.steps))
+    entry = b.env.get(env_id)
+    steps = entry.steps if isinstance(entry, EnvBudget) else entry
+    if steps is None:
+        steps = b.family.get(env_family(env_id), b.steps)
     return max(1, round(steps * scale))
+
+
+def episodes_for(spec: StudySpec, env_id: str, scale: float) -> int | None:
+    """Training episodes of a cell on ``env_id``, or None for a budget in steps only."""
+    entry = spec.budget.env.get(env_id)
+    episodes = entry.episodes if isinstance(entry, EnvBudget) and entry.episodes else spec.budget.episodes
+    return None if episodes is None else max(1, round(episodes * scale))
 
 
 def _matches(cell: Cell, rule: dict[str, Any]) -> bool:
@@ -288,8 +374,8 @@ STUDY_OWNED: dict[str, tuple[str | None, str]] = {
         "write `budget: {{steps: {one}}}` (or per env id: `budget: {{env: {{ENV_ID: N}}}}`)",
     ),
     "train.total_episodes": (
-        "budget.steps",
-        "a study budgets every cell in environment steps: write `budget: {{steps: N}}` instead",
+        "budget.episodes",
+        "write `budget: {{episodes: {one}}}` (or per env id: `budget: {{env: {{ENV_ID: {{episodes: N}}}}}}`)",
     ),
     "train.device": ("device", "write `device: {one}` at the top of the study file"),
     "train.eval_every": ("eval.every", "write `eval: {{every: {one}}}`"),
@@ -356,14 +442,16 @@ def _check_owned(spec: StudySpec) -> None:
 
 
 def _check_names(spec: StudySpec) -> None:
-    """Env ids named outside the grid (budget.env keys, references) must be envs of the grid."""
+    """Env ids named outside the grid (budget.env and scores keys, references) must be envs of the
+    grid."""
     envs = spec.grid.env
     listed = ", ".join(envs)
-    for env in spec.budget.env:
-        if env not in envs:
-            raise ConfigError(
-                f"budget.env: {env!r} is not in grid.env{did_you_mean(env, envs)}; grid.env: {listed}"
-            )
+    for field_name, keys in (("budget.env", spec.budget.env), ("scores", spec.scores)):
+        for env in keys:
+            if env not in envs:
+                raise ConfigError(
+                    f"{field_name}: {env!r} is not in grid.env{did_you_mean(env, envs)}; grid.env: {listed}"
+                )
     for i, ref in enumerate(spec.references):
         if ref.env not in envs:
             raise ConfigError(
@@ -394,11 +482,13 @@ def _unmatched(spec: StudySpec, rule: dict[str, Any]) -> ConfigError:
     return ConfigError(f"{shown}; drop it")
 
 
-def pinned_overrides(spec: StudySpec, steps: int, scale: float) -> list[str]:
-    """The evaluation protocol and checkpointing every cell gets, whatever its own defaults."""
+def pinned_overrides(spec: StudySpec, steps: int, scale: float, episodes: int | None = None) -> list[str]:
+    """The episode budget, evaluation protocol and checkpointing every cell gets, whatever its own
+    defaults (a base config's ``train.total_episodes`` included)."""
     ev = spec.eval
     every = "null" if ev.every is None else str(max(1, round(ev.every * scale)))
     return [
+        f"train.total_episodes={'null' if episodes is None else episodes}",
         f"train.eval_every={every}",
         f"train.eval_episodes={ev.episodes}",
         f"train.eval_deterministic={str(ev.deterministic).lower()}",
@@ -427,6 +517,7 @@ def expand(spec: StudySpec, scale: float | None = None) -> list[Cell]:
     used = [False] * len(spec.exclude)
     for env in spec.grid.env:
         steps = budget_for(spec, env, factor)
+        episodes = episodes_for(spec, env, factor)
         for algo in spec.grid.algo:
             for im in spec.grid.intrinsic:
                 for combo in combos:
@@ -437,9 +528,9 @@ def expand(spec: StudySpec, scale: float | None = None) -> list[Cell]:
                             *(f"{k}={_flow(v)}" for k, v in params),
                             f"intrinsic.name={im}",
                             f"train.device={spec.device}",
-                            *pinned_overrides(spec, steps, factor),
+                            *pinned_overrides(spec, steps, factor, episodes),
                         ]
-                        cell = Cell(env, algo, im, seed, steps, params, tuple(over))
+                        cell = Cell(env, algo, im, seed, steps, params, tuple(over), episodes)
                         hit = [_matches(cell, rule) for rule in spec.exclude]
                         used = [u or h for u, h in zip(used, hit, strict=True)]
                         if not any(hit):

@@ -12,6 +12,13 @@ Scores come as ``{seed: value}`` mappings (one run per seed) or, for the rliable
   from ``IQM_MIN_SEEDS`` runs;
 - two numbers equal to within ``TIE_REL_TOL`` (relative; ``TIE_ABS_TOL`` absolute near zero) tie;
 - a difference is called positive or negative only when its interval excludes zero (``Estimate.side``).
+
+Scores across envs are compared on a normalised scale, (score - random) / (top - random), with the
+ranges of ``score_range`` (Atari: published random and human scores; CartPole-v1 and Pendulum-v1:
+stated conventions) unless the study states its own (``scores`` in the study file). ``aggregates``
+gives rliable's IQM, mean, median and optimality gap of a (runs, tasks) matrix of them, and
+``performance_profile`` the share of runs above each threshold, both with stratified bootstrap
+intervals under the same seed rule.
 """
 
 from __future__ import annotations
@@ -196,15 +203,87 @@ def noise_floor(shares: Mapping[int, np.ndarray]) -> float | None:
     return float(np.mean(pairs)) if pairs else None
 
 
+# --- normalised scores -------------------------------------------------------------------------
+ATARI_HUMAN_SCORES: dict[str, tuple[float, float]] = {
+    # (random, human) mean episode returns under no-op starts: the standard Atari-57 table used by
+    # Hessel et al. 2018 (Rainbow) and Badia et al. 2020 (Agent57) and shipped in DeepMind's DQN Zoo
+    # (dqn_zoo/atari_data.py). Its random scores are those of Mnih et al. 2015 (Nature DQN, Extended
+    # Data Table 2); several human scores were measured again later and differ from that table's
+    # (Montezuma's Revenge: 4753.3 here, 4367 there).
+    "ALE/Alien-v5": (227.8, 7127.7),
+    "ALE/Breakout-v5": (1.7, 30.5),
+    "ALE/Enduro-v5": (0.0, 860.5),
+    "ALE/Freeway-v5": (0.0, 29.6),
+    "ALE/Gravitar-v5": (173.0, 3351.4),
+    "ALE/MontezumaRevenge-v5": (0.0, 4753.3),
+    "ALE/MsPacman-v5": (307.3, 6951.6),
+    "ALE/Pitfall-v5": (-229.4, 6463.7),
+    "ALE/Pong-v5": (-20.7, 14.6),
+    "ALE/PrivateEye-v5": (24.9, 69571.3),
+    "ALE/Qbert-v5": (163.9, 13455.0),
+    "ALE/Seaquest-v5": (68.4, 42054.7),
+    "ALE/SpaceInvaders-v5": (148.0, 1668.7),
+    "ALE/Venture-v5": (0.0, 1187.5),
+}
+"""Atari games' (random, human) scores: a human-normalised score is 0 for random play, 1 for the
+human tester."""
+
+CLASSIC_SCORES: dict[str, tuple[float, float]] = {
+    # (random, solved). Conventions stated here, not published references: CartPole-v1's random
+    # policy lasts about 22 steps (1 reward per step) and 500 is the episode cap, the most an agent
+    # can score; Pendulum-v1's random torques score about -1200 per 200-step episode and -150 is
+    # the level trained agents commonly reach (the swing-up held upright).
+    "CartPole-v1": (22.0, 500.0),
+    "Pendulum-v1": (-1200.0, -150.0),
+}
+"""Classic-control envs' (random, solved) scores: a min-max normalised score is 0 at random, 1 at
+solved."""
+
+
+@dataclass(frozen=True)
+class ScoreRange:
+    """What an env's normalised score runs between, and where the two ends come from."""
+
+    random: float
+    top: float
+    kind: str
+    """``human`` (Atari's published human score), ``solved`` (a built-in convention) or ``study``
+    (the study file's ``scores``)."""
+
+    def normalise(self, score: float) -> float:
+        return (float(score) - self.random) / (self.top - self.random)
+
+
+def score_range(env: str, stated: Mapping[str, Mapping[str, float]] | None = None) -> ScoreRange | None:
+    """The range ``env``'s scores are normalised over: the study's ``stated`` ``{env: {random,
+    solved}}`` first, then ``ATARI_HUMAN_SCORES``, then ``CLASSIC_SCORES``; None for any other env."""
+    if stated and env in stated:
+        return ScoreRange(float(stated[env]["random"]), float(stated[env]["solved"]), "study")
+    if env in ATARI_HUMAN_SCORES:
+        return ScoreRange(*ATARI_HUMAN_SCORES[env], "human")
+    if env in CLASSIC_SCORES:
+        return ScoreRange(*CLASSIC_SCORES[env], "solved")
+    return None
+
+
 # --- rliable -----------------------------------------------------------------------------------
 def _quiet(fn: F) -> F:
-    """arch (behind rliable) warns that RandomState seeding is deprecated; rliable passes one."""
+    """Runs a rliable call quietly and reproducibly. arch (behind rliable) warns that RandomState
+    seeding is deprecated; rliable passes one. And rliable's stratified bootstraps draw their
+    resamples from numpy's global generator (``np.random.choice``), not from the ``random_state``
+    they are given, so the global generator is seeded with ``BOOTSTRAP_SEED`` for the call and
+    restored after it: the same scores give the same intervals every time, whatever ran before."""
 
     @functools.wraps(fn)
     def wrapped(*args: Any, **kwargs: Any) -> Any:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)
-            return fn(*args, **kwargs)
+        state = np.random.get_state()
+        np.random.seed(BOOTSTRAP_SEED)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FutureWarning)
+                return fn(*args, **kwargs)
+        finally:
+            np.random.set_state(state)
 
     return wrapped  # type: ignore[return-value]
 
@@ -273,3 +352,76 @@ def curve(mat: np.ndarray, reps: int) -> tuple[np.ndarray, np.ndarray | None, np
         random_state=_rng(),
     )
     return np.asarray(point["v"]), np.asarray(ci["v"][0]), np.asarray(ci["v"][1])
+
+
+AGGREGATES = ("iqm", "mean", "median", "optimality_gap")
+"""The aggregate statistics of ``aggregates``, in their order."""
+
+
+@_quiet
+def aggregates(scores: np.ndarray, reps: int | None = None) -> dict[str, Estimate]:
+    """IQM, mean, median and optimality gap (the mean shortfall below 1, rliable's gamma = 1) of a
+    (runs, tasks) matrix of normalised scores, each with rliable's 95% stratified bootstrap interval
+    over runs (resampled within each task) from ``MIN_SEEDS_FOR_INTERVAL`` runs."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = np.asarray(scores, dtype=float)
+    n = int(scores.shape[0])
+    if n == 0:
+        return {k: Estimate(None, n=0) for k in AGGREGATES}
+
+    def every(m: np.ndarray) -> np.ndarray:
+        return np.array(
+            [
+                metrics.aggregate_iqm(m),
+                metrics.aggregate_mean(m),
+                metrics.aggregate_median(m),
+                metrics.aggregate_optimality_gap(m, 1.0),
+            ]
+        )
+
+    if not interval_allowed(n):
+        return {k: Estimate(float(v), n=n) for k, v in zip(AGGREGATES, every(scores), strict=True)}
+    point, ci = rly.get_interval_estimates(
+        {"x": scores}, every, reps=reps or BOOTSTRAP_REPS, random_state=_rng()
+    )
+    return {
+        k: Estimate(float(point["x"][i]), float(ci["x"][0, i]), float(ci["x"][1, i]), n)
+        for i, k in enumerate(AGGREGATES)
+    }
+
+
+@_quiet
+def performance_profile(
+    scores: np.ndarray, taus: np.ndarray, reps: int | None = None
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """The share of runs (over every run of every task) scoring above each threshold of ``taus``
+    (rliable's score distribution, what ``create_performance_profile`` computes, here in one array
+    operation instead of a loop over thresholds), with its 95% stratified bootstrap band from
+    ``MIN_SEEDS_FOR_INTERVAL`` runs (None below), from a seeded generator (which
+    ``create_performance_profile`` does not take)."""
+    from rliable import library as rly
+
+    scores = np.asarray(scores, dtype=float)
+    taus = np.asarray(taus, dtype=float)
+
+    def above(m: np.ndarray) -> np.ndarray:
+        return np.mean(m.reshape(-1, 1) > taus[None, :], axis=0)
+
+    if not interval_allowed(int(scores.shape[0])):
+        return above(scores), None, None
+    point, ci = rly.get_interval_estimates(
+        {"x": scores}, above, reps=reps or BOOTSTRAP_REPS, random_state=_rng()
+    )
+    return np.asarray(point["x"]), np.asarray(ci["x"][0]), np.asarray(ci["x"][1])
+
+
+def intrinsic_share(extrinsic: np.ndarray, intrinsic: np.ndarray) -> np.ndarray:
+    """Per episode, intrinsic / (|extrinsic| + |intrinsic|) of the rewards paid to the learner: 0 with
+    no intrinsic reward, 1 with only intrinsic reward, negative where the intrinsic reward is; nan
+    where the episode was paid nothing at all."""
+    e, i = np.asarray(extrinsic, dtype=float), np.asarray(intrinsic, dtype=float)
+    total = np.abs(e) + np.abs(i)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, i / np.where(total > 0, total, 1.0), np.nan)

@@ -10,7 +10,8 @@ Gymnasium 1.x vector envs autoreset on the NEXT step: after an env reports termi
 its next ``step`` ignores the action and returns the first observation of a new episode (reward 0,
 both flags False). That step is marked ``valid = False`` here, so no stored transition ever joins the
 final observation of one episode to the first of the next. Episode returns are summed from the raw
-rewards; the training reward (sign-clipped for Atari, optionally scaled) is returned beside them.
+rewards; the training reward (sign-clipped for Atari, optionally scaled) is returned beside them, and
+its sum over the steps learning may use, before the reward scaler, is each episode's ``paid_ret``.
 ``raw_obs`` / ``raw_next_obs`` / ``raw_rewards`` are the same before the running normalisers (what an
 off-policy replay stores, so old entries never carry old statistics); ``env_done`` is the env's own
 episode end, which a lost life never is.
@@ -44,6 +45,9 @@ class Episode:
     ret: float
     length: int
     rooms: int | None = None  # distinct rooms visited (Montezuma's Revenge), when the env reports them
+    paid_ret: float = 0.0
+    """The extrinsic reward the learner is paid over the episode: sign-clipped with ``clip_reward``,
+    before ``reward_scaler``, over valid steps (FIRE presses and autoreset steps pay nothing)."""
 
 
 @dataclass
@@ -105,6 +109,7 @@ class Collector:
         self.resetting = np.zeros(self.n, dtype=bool)
         self.firing = np.zeros(self.n, dtype=bool)
         self.ep_return = np.zeros(self.n, dtype=np.float64)
+        self.ep_paid = np.zeros(self.n, dtype=np.float64)
         self.ep_length = np.zeros(self.n, dtype=np.int64)
 
     def state_dict(self) -> dict:
@@ -115,6 +120,7 @@ class Collector:
             "resetting": self.resetting.copy(),
             "firing": self.firing.copy(),
             "ep_return": self.ep_return.copy(),
+            "ep_paid": self.ep_paid.copy(),
             "ep_length": self.ep_length.copy(),
             "lives": None if self.lives is None else self.lives.copy(),
             "rooms": [sorted(r) for r in self.rooms],
@@ -126,6 +132,8 @@ class Collector:
         self.resetting = np.asarray(s["resetting"], dtype=bool).copy()
         self.firing = np.asarray(s.get("firing", np.zeros(self.n)), dtype=bool).copy()
         self.ep_return = np.asarray(s["ep_return"], dtype=np.float64).copy()
+        paid = s.get("ep_paid")  # checkpoints before paid_ret: the episodes in flight count from 0
+        self.ep_paid = np.zeros(self.n) if paid is None else np.asarray(paid, dtype=np.float64).copy()
         self.ep_length = np.asarray(s["ep_length"], dtype=np.int64).copy()
         self.lives = None if s.get("lives") is None else np.asarray(s["lives"]).copy()
         self.rooms = [set(r) for r in s.get("rooms", [[] for _ in range(self.n)])]
@@ -151,6 +159,8 @@ class Collector:
         valid = live & ~firing  # a step the policy chose: what learning may use
         rewards = np.asarray(rewards, dtype=np.float64)
         self.ep_return += np.where(live, rewards, 0.0)
+        train_r = np.sign(rewards) if self.clip_reward else rewards
+        self.ep_paid += np.where(valid, train_r, 0.0)
         self.ep_length += live
         if "room" in info:
             for i in np.flatnonzero(live):
@@ -160,8 +170,10 @@ class Collector:
         episodes = []
         for i in np.flatnonzero(ended):
             rooms = len(self.rooms[i]) if "room" in info else None
-            episodes.append(Episode(int(i), float(self.ep_return[i]), int(self.ep_length[i]), rooms))
+            paid = float(self.ep_paid[i])
+            episodes.append(Episode(int(i), float(self.ep_return[i]), int(self.ep_length[i]), rooms, paid))
             self.ep_return[i] = 0.0
+            self.ep_paid[i] = 0.0
             self.ep_length[i] = 0
             self.rooms[i] = set()
         self.resetting = env_done
@@ -176,7 +188,6 @@ class Collector:
                 if self.fire_after_life_loss:
                     self.firing = lost & ~env_done
             self.lives = lives.copy()
-        train_r = np.sign(rewards) if self.clip_reward else rewards
         raw_r = torch.as_tensor(train_r, dtype=torch.float32, device=self.device)
         term = torch.as_tensor(learn_terminated, device=self.device)
         trunc = torch.as_tensor(truncated, device=self.device)

@@ -26,6 +26,14 @@ never knows IM exists (ARCHITECTURE.md, Trainer).
               from the sampled transitions (each window's first step), as with 1-step returns.
 
 Intrinsic rewards are computed before the module learns from the batch they belong to.
+
+Per training episode the trainer logs two intrinsic sums: ``intrinsic_return``, the raw unweighted
+r_int, and ``intrinsic_paid``, the reward as paid, coef(t) * r_int / scale. On-policy that is what the
+rollout's learner gets (coef and scale of the rollout, the normaliser advanced over it). Off-policy a
+transition is paid afresh whenever a batch samples it; the logged value is what a batch sampled while
+the steps were collected would pay them: coef at the flush and the scale before the flush advances
+the normaliser (it moves only at flushes). Both sums are accumulated per env in one transfer per
+block, and the sums of the episodes in flight are part of the checkpoint.
 """
 
 from __future__ import annotations
@@ -56,7 +64,8 @@ QUEUED = ("obs", "actions", "next_obs", "raw_obs", "raw_next_obs", "valid")
 
 class IntrinsicStage:
     """An IM module, its optional return normaliser and the per-env sums of intrinsic reward over
-    the episodes in flight (logged as ``intrinsic_return``, the unweighted raw sum)."""
+    the episodes in flight: raw (logged as ``intrinsic_return``, the unweighted sum) and as paid
+    (``intrinsic_paid``, weighted by coef and divided by the normaliser's scale)."""
 
     def __init__(
         self,
@@ -67,6 +76,10 @@ class IntrinsicStage:
     ) -> None:
         self.module, self.cfg, self.norm = module, cfg, norm
         self.episode_sum = np.zeros(num_envs, dtype=np.float64)
+        self.episode_paid = np.zeros(num_envs, dtype=np.float64)
+        self.last_paid: torch.Tensor | None = None
+        """The intrinsic reward as paid, (T, N), of the block last rewarded by ``rollout`` or ``flush``
+        (read by the trainer when it writes the episodes that ended in it)."""
         self.batches = 0  # batches passed through, for ``update_every``
         self.queue: list[dict[str, torch.Tensor | None]] = []
         """Off-policy: the collected vector steps not yet rewarded, each the fields QUEUED and its
@@ -91,6 +104,11 @@ class IntrinsicStage:
     def scale(self) -> float | torch.Tensor:
         return 1.0 if self.norm is None else self.norm.scale()
 
+    def paid(self, r_int: torch.Tensor, progress_remaining: float) -> torch.Tensor:
+        """coef * r_int / scale with the coef at ``progress_remaining`` and the normaliser's scale now:
+        the intrinsic reward as a learner is paid it at this moment."""
+        return scale_intrinsic(r_int, self.coef(progress_remaining), self.scale())
+
     # --- on-policy -------------------------------------------------------------------------------
     @property
     def streams(self) -> int:
@@ -107,11 +125,12 @@ class IntrinsicStage:
         if self.norm is not None:
             self.norm.update(r_int, r.terminated | r.truncated, r.valid)
         coef, scale = self.coef(progress_remaining), self.scale()
+        self.last_paid = scale_intrinsic(r_int, coef, scale)
         if r.rewards2 is None:
             r.rewards.copy_(combine_rewards(r.extrinsic, r_int, coef, scale))
         else:
             r.rewards.copy_(r.extrinsic)
-            r.rewards2.copy_(scale_intrinsic(r_int, coef, scale))
+            r.rewards2.copy_(self.last_paid)
         return self._terms(terms, r_int[r.valid], scale)
 
     def episode_returns(
@@ -120,21 +139,17 @@ class IntrinsicStage:
         """Sums of raw intrinsic reward of the episodes ending at (t, env) in a (T, N) block, in the
         order given; sums of episodes still running carry over to the next block (with ``commit``
         False nothing carries over: the sums are only read)."""
-        values = r_int.double().cpu().numpy()
-        by_t: dict[int, list[tuple[int, int]]] = {}
-        for k, (t, env) in enumerate(ends):
-            by_t.setdefault(t, []).append((k, env))
-        out = [0.0] * len(ends)
-        running = self.episode_sum if commit else self.episode_sum.copy()
-        start = 0
-        for t in sorted(by_t):
-            running += values[start : t + 1].sum(0)
-            start = t + 1
-            for k, env in by_t[t]:
-                out[k] = float(running[env])
-                running[env] = 0.0
-        running += values[start:].sum(0)
-        return out
+        return _episode_sums(r_int.double().cpu().numpy(), self.episode_sum, ends, commit)
+
+    def episode_sums(
+        self, r_int: torch.Tensor, paid: torch.Tensor, ends: list[tuple[int, int]], commit: bool = True
+    ) -> list[tuple[float, float]]:
+        """(raw, paid) intrinsic sums of the episodes ending at (t, env) in a (T, N) block, as
+        ``episode_returns`` does for the raw sums alone; ``paid`` (T, N) is the block's reward as paid.
+        One transfer from the device for both."""
+        both = torch.stack([r_int.float(), paid.float()]).double().cpu().numpy()
+        raw = _episode_sums(both[0], self.episode_sum, ends, commit)
+        return list(zip(raw, _episode_sums(both[1], self.episode_paid, ends, commit), strict=True))
 
     # --- off-policy ------------------------------------------------------------------------------
     def defer(self, s: Step) -> int:
@@ -158,17 +173,20 @@ class IntrinsicStage:
         x = self._stacked()
         return IMBatch(**{k: x[k] for k in QUEUED}), cast(torch.Tensor, x["done"])  # type: ignore[arg-type]
 
-    def flush(self, advance_norm: bool = True) -> torch.Tensor | None:
+    def flush(self, advance_norm: bool = True, progress_remaining: float = 1.0) -> torch.Tensor | None:
         """Intrinsic reward (T, N) of the queued steps, for logging and the normaliser only (the
         learner gets the reward computed again when a transition is sampled); with ``advance_norm``
         the normaliser is advanced along time over them (the trainer says no before
         ``learning_starts``: an untrained module's rewards, which no batch is paid, would otherwise
         weigh on its count-weighted moments long after learning begins); the queue is emptied. None
-        when nothing is queued."""
+        when nothing is queued. ``last_paid`` becomes the block's reward as paid: coef at
+        ``progress_remaining``, divided by the scale the steps were collected under (before this
+        flush advances the normaliser)."""
         if not self.queue:
             return None
         block, done = self._block()
         r_int = self.module.reward(block)
+        self.last_paid = self.paid(r_int, progress_remaining)
         if self.norm is not None and advance_norm:
             assert block.valid is not None
             self.norm.update(r_int, done, block.valid)
@@ -238,13 +256,22 @@ class IntrinsicStage:
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        """The trainer's part (episode sums in flight, the batch count, the queued steps); the module
-        and normaliser belong to the Agent."""
+        """The trainer's part (episode sums in flight, raw and paid, the batch count, the queued
+        steps); the module and normaliser belong to the Agent."""
         queue = self._stacked() if self.queue else None  # new tensors: later steps do not change it
-        return {"episode_sum": self.episode_sum.tolist(), "batches": self.batches, "queue": queue}
+        return {
+            "episode_sum": self.episode_sum.tolist(),
+            "episode_paid": self.episode_paid.tolist(),
+            "batches": self.batches,
+            "queue": queue,
+        }
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
         self.episode_sum = np.asarray(s["episode_sum"], dtype=np.float64).copy()
+        paid = s.get("episode_paid")  # checkpoints before intrinsic_paid: the episodes in flight from 0
+        self.episode_paid = (
+            np.zeros_like(self.episode_sum) if paid is None else np.asarray(paid, dtype=np.float64).copy()
+        )
         self.batches = int(s.get("batches", 0))  # checkpoints before update_every trained on every batch
         q = s.get("queue")  # checkpoints before the queue rewarded every step as it came
         self.queue = []
@@ -253,3 +280,25 @@ class IntrinsicStage:
                 self.queue.append(
                     {k: None if x is None else x[t].to(self.module.device) for k, x in q.items()}
                 )
+
+
+def _episode_sums(
+    values: np.ndarray, running_sums: np.ndarray, ends: list[tuple[int, int]], commit: bool
+) -> list[float]:
+    """Sums over each episode ending at (t, env) of a (T, N) block of per-step values, in the order
+    of ``ends``, added to ``running_sums`` (N,) of the episodes in flight; with ``commit`` the running
+    sums are advanced in place (an ended episode's restarts at 0), else only read."""
+    by_t: dict[int, list[tuple[int, int]]] = {}
+    for k, (t, env) in enumerate(ends):
+        by_t.setdefault(t, []).append((k, env))
+    out = [0.0] * len(ends)
+    running = running_sums if commit else running_sums.copy()
+    start = 0
+    for t in sorted(by_t):
+        running += values[start : t + 1].sum(0)
+        start = t + 1
+        for k, env in by_t[t]:
+            out[k] = float(running[env])
+            running[env] = 0.0
+    running += values[start:].sum(0)
+    return out

@@ -180,11 +180,12 @@ class Trainer:
         self.im: IntrinsicStage | None = None
         if intrinsic is not None:
             self.im = IntrinsicStage(intrinsic, cfg.intrinsic, intrinsic_norm, envs.num_envs)
-            extra = (*extra, "intrinsic_return")
+            extra = (*extra, "intrinsic_return", "intrinsic_paid", "extrinsic_paid")
         self.pending: list[tuple[int, int, dict[str, Any], bool]] = []
         """With IM: (t, env, row, written) of episodes that ended at row t of the rollout (on-policy) or
         of the intrinsic stage's queue (off-policy), written once those intrinsic rewards (and so
-        their intrinsic_return) are known; ``written``: already written when a run stopped."""
+        their intrinsic_return and intrinsic_paid) are known; ``written``: already written when a run
+        stopped."""
         self.logger = RunLogger(run_dir, cfg.log.tensorboard, purge_step=purge, episode_extra=extra)
         self.recent: deque[float] = deque(maxlen=cfg.log.return_window)
         space = envs.single_observation_space
@@ -395,35 +396,49 @@ class Trainer:
             r.rewards.copy_(r.extrinsic)
         else:
             im_terms = self.im.rollout(r, self.progress_remaining())
-            self.write_pending(r.intrinsic)
+            self.write_pending(r.intrinsic, self.im.last_paid)
         self.log_update({**self.algo.update(r), **im_terms})
 
-    def write_pending(self, r_int: torch.Tensor | None, early: bool = False) -> None:
+    def write_pending(
+        self, r_int: torch.Tensor | None, paid: torch.Tensor | None, early: bool = False
+    ) -> None:
         """Write the pending episodes' rows with their intrinsic_return from ``r_int`` (T, N), the
-        intrinsic rewards of the block they ended in, and clear them (rows written early are skipped).
-        ``early``: the block is not complete (``write_pending_early``): the episode sums are only
-        read, and the rows stay pending, marked written."""
+        intrinsic rewards of the block they ended in, and their intrinsic_paid from ``paid`` (T, N),
+        the same rewards as paid, and clear them (rows written early are skipped). ``early``: the
+        block is not complete (``write_pending_early``): the episode sums are only read, and the rows
+        stay pending, marked written."""
         if self.im is None or r_int is None:
             return
+        assert paid is not None
         ends = [(t, env) for t, env, _, _ in self.pending]
-        returns = self.im.episode_returns(r_int, ends, commit=not early)
-        for k, ((t, env, row, written), ret) in enumerate(zip(self.pending, returns, strict=True)):
+        sums = self.im.episode_sums(r_int, paid, ends, commit=not early)
+        for k, ((t, env, row, written), (ret, pay)) in enumerate(zip(self.pending, sums, strict=True)):
             if not written:
-                self.logger.episode({**row, "intrinsic_return": ret})
+                self.logger.episode({**row, "intrinsic_return": ret, "intrinsic_paid": pay})
                 self.pending[k] = (t, env, row, True)
         if not early:
             self.pending.clear()
 
     def write_pending_early(self) -> bool:
         """Off-policy with IM, at a checkpoint or when a run stops between two flushes: write the rows
-        of the episodes that ended since the last flush, their intrinsic_return read from the queue
-        as it would be flushed now; the queue stays, so a resumed run flushes the same blocks as one
-        never stopped (only these rows' logged values may differ in the last bits from an
-        uninterrupted run's, which reads them from a larger block). Whether any row was written."""
+        of the episodes that ended since the last flush, their intrinsic_return and intrinsic_paid
+        read from the queue as it would be flushed now (with the scale and coef the flush pays them
+        with); the queue stays, so a resumed run flushes the same blocks as one never stopped (only
+        these rows' logged values may differ in the last bits from an uninterrupted run's, which reads
+        them from a larger block). Whether any row was written."""
         if self.im is None or self.algo.on_policy or not any(not w for *_, w in self.pending):
             return False
-        self.write_pending(self.im.peek(), early=True)
+        r_int = self.im.peek()
+        paid = None if r_int is None else self.im.paid(r_int, self.flush_progress())
+        self.write_pending(r_int, paid, early=True)
         return True
+
+    def flush_progress(self) -> float:
+        """Off-policy: ``progress_remaining`` at the vector step that will cross the next train_freq
+        boundary, where the queued steps are flushed (and their intrinsic reward weighed)."""
+        g, n, every = self.progress.global_step, self.collector.n, self.off_cfg.train_freq
+        boundary = (g // every + 1) * every
+        return remaining(g + n * -(-(boundary - g) // n), self.cfg.train.total_steps)
 
     def off_policy_step(self) -> None:
         progress, cfg = self.progress, self.off_cfg
@@ -448,7 +463,8 @@ class Trainer:
         if crossed and self.im is not None:  # the steps since the last boundary, rewarded in one pass
             # before learning starts the rewards are logged only: the normaliser's scale is first
             # advanced by the block whose boundary trains (as an on-policy run's first rollout)
-            self.write_pending(self.im.flush(advance_norm=learns))
+            r_int = self.im.flush(advance_norm=learns, progress_remaining=self.progress_remaining())
+            self.write_pending(r_int, self.im.last_paid)
         if crossed and learns:
             n_updates = crossed * cfg.gradient_steps
             sums: dict[str, float] = {}
@@ -542,6 +558,7 @@ class Trainer:
                 **({"rooms": ep.rooms} if ep.rooms is not None else {}),
             }
             if self.im is not None and t is not None:
+                row["extrinsic_paid"] = ep.paid_ret
                 self.pending.append((t, ep.env, row, False))
             else:
                 self.logger.episode(row)
