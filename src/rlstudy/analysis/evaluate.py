@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from rlstudy.analysis.coverage import Coverage
-from rlstudy.config.defaults import is_atari
+from rlstudy.config.defaults import bare_env_id, is_atari
 
 EVAL_CSV_FIELDS = ["episode", "env", "return", "length"]
 """Leading columns of eval_step<N>.csv; one ``action_<a>`` count column per action follows."""
@@ -179,7 +179,7 @@ def run_episodes(
 
 @functools.lru_cache(maxsize=8)
 def _atari_action_names(env_id: str, full_action_space: bool) -> tuple[str, ...]:
-    env = gym.make(env_id, full_action_space=full_action_space)
+    env = gym.make(bare_env_id(env_id), full_action_space=full_action_space)
     try:
         return tuple(env.unwrapped.get_action_meanings())  # type: ignore[attr-defined]
     finally:

@@ -360,7 +360,20 @@ ENV_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
 }
 
 
+def split_env_id(env_id: str) -> tuple[str | None, str]:
+    """``module:EnvId`` -> (module, EnvId); a bare id -> (None, EnvId). As gymnasium.make reads an id:
+    the module is imported to register the env, and the registry is keyed by the bare id."""
+    module, sep, bare = env_id.partition(":")
+    return (module, bare) if sep else (None, env_id)
+
+
+def bare_env_id(env_id: str) -> str:
+    """The registry key of an env id, without its ``module:`` prefix (defaults and families use it)."""
+    return split_env_id(env_id)[1]
+
+
 def is_atari(env_id: str) -> bool:
+    env_id = bare_env_id(env_id)
     return env_id.startswith("ALE/") or "NoFrameskip" in env_id
 
 
@@ -368,7 +381,7 @@ def env_family(env_id: str) -> str:
     """classic, atari or mujoco, from the id and the registered entry point."""
     if is_atari(env_id):
         return "atari"
-    spec = gym.registry.get(env_id)
+    spec = gym.registry.get(bare_env_id(env_id))
     entry = str(spec.entry_point) if spec is not None else ""
     return "mujoco" if "mujoco" in entry else "classic"
 
@@ -379,7 +392,7 @@ def builtin_defaults(algo: str, env_id: str) -> list[dict[str, Any]]:
     fam = FAMILY_DEFAULTS.get((algo, env_family(env_id)))
     if fam:
         layers.append(fam)
-    spec = ENV_DEFAULTS.get((algo, env_id))
+    spec = ENV_DEFAULTS.get((algo, bare_env_id(env_id)))
     if spec:
         layers.append(spec)
     return layers

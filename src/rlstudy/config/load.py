@@ -14,7 +14,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from rlstudy.config.defaults import builtin_defaults
+from rlstudy.config.defaults import bare_env_id, builtin_defaults
 from rlstudy.config.schema import SECTIONS, RunConfig
 from rlstudy.errors import ConfigError, did_you_mean
 
@@ -246,6 +246,38 @@ def _builtin_im_defaults(algo: str, env_id: str) -> ImDefaults:
     return values
 
 
+def _layers_imports(layers: list[Any]) -> list[str]:
+    """``env.imports`` as the last layer that sets it has it (lists replace when layers merge)."""
+    imports: Any = []
+    for layer in layers:
+        env = layer.get("env") if isinstance(layer, dict) else None
+        if isinstance(env, dict) and "imports" in env:
+            imports = env["imports"]
+    if not isinstance(imports, list) or not all(isinstance(i, str) for i in imports):
+        raise ConfigError(
+            f"env.imports must be a list of 'module' or 'module:function' names, got {imports!r} "
+            "(e.g. --set 'env.imports=[minatar.gym:register_envs]')"
+        )
+    return imports
+
+
+def env_imports(
+    config: str | Path | dict[str, Any] | RunConfig | None = None,
+    overrides: list[str] | dict[str, Any] | None = None,
+    algo: str | None = None,
+) -> list[str]:
+    """The ``env.imports`` that ``build_config(algo, ..., config, overrides)`` applies before it checks
+    the env id (for callers that make an env by id alone, e.g. a study's probes of its cells' envs)."""
+    if isinstance(config, RunConfig):
+        file_data: dict[str, Any] = config.model_dump(mode="json")
+    elif isinstance(config, dict):
+        file_data = config
+    else:
+        file_data = read_config_source(config) if config is not None else {}
+    layers = [overrides] if isinstance(overrides, dict) else [parse_override(o) for o in overrides or []]
+    return _layers_imports([_select_algo(file_data, algo), *layers])
+
+
 def build_config(
     algo: str | None = None,
     env_id: str | None = None,
@@ -286,7 +318,8 @@ def build_config(
     from rlstudy.envs.factory import check_env_id
     from rlstudy.envs.toy import run_env_kwargs
 
-    check_env_id(str(env))
+    # before the check: the imports (from the layers that can set them) register the id
+    check_env_id(str(env), _layers_imports([file_data, im_layer, *override_layers]))
     layers = [*builtin_defaults(str(name), str(env)), file_data, im_layer, *override_layers]
     method = "none"
     for layer in layers:
@@ -314,7 +347,7 @@ def build_config(
     cfg = validate(merged)
     # Deep Sea: one action mapping per run, drawn from the run's seed, for every env built from the
     # config (training, evaluation, warm-up, video); an explicit env.kwargs.mapping_seed wins
-    kwargs = run_env_kwargs(cfg.env.id, cfg.env.kwargs, cfg.train.seed)
+    kwargs = run_env_kwargs(bare_env_id(cfg.env.id), cfg.env.kwargs, cfg.train.seed)
     if kwargs != cfg.env.kwargs:
         cfg.env.kwargs = kwargs
     return cfg

@@ -225,7 +225,11 @@ class AtariConfig(Strict):
 
 class EnvConfig(Strict):
     id: str = "CartPole-v1"
-    """Any registered Gymnasium id (``ALE/...`` ids load ale-py)."""
+    """Any registered Gymnasium id (``ALE/...`` ids load ale-py); ``module:EnvId`` imports ``module``
+    first, as gymnasium.make does (e.g. ``minigrid:MiniGrid-Empty-5x5-v0``)."""
+    imports: list[str] = Field(default_factory=list)
+    """Modules to import before any env is made, in every process that makes one: ``module``, or
+    ``module:function`` to import it and call the function (e.g. ``minatar.gym:register_envs``)."""
     num_envs: int = Field(1, ge=1)
     """Parallel environments in the training vector env."""
     vectorization: Literal["auto", "sync", "async", "vector_entry_point"] = "auto"

@@ -20,6 +20,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rlstudy.config.defaults import bare_env_id
 from rlstudy.config.schema import EnvConfig
 
 MONTEZUMA_ROOM_RAM = 3  # RAM byte holding the current room (used in exploration studies, e.g. RND)
@@ -27,7 +28,7 @@ MONTEZUMA_ROOM_RAM = 3  # RAM byte holding the current room (used in exploration
 
 def rom_name(env_id: str) -> str:
     """``ALE/SpaceInvaders-v5`` -> ``space_invaders`` (ale-py's ROM names)."""
-    game = env_id.split("/")[-1].split("-")[0].replace("NoFrameskip", "")
+    game = bare_env_id(env_id).split("/")[-1].split("-")[0].replace("NoFrameskip", "")
     return re.sub(r"(?<!^)(?=[A-Z])", "_", game).lower()
 
 
@@ -160,7 +161,7 @@ def make_single(cfg: EnvConfig, render_mode: str | None) -> gym.Env:
     # so the outer TimeLimit alone would not do).
     max_steps = cfg.max_episode_steps or 108_000 // a.frame_skip
     kwargs["max_num_frames_per_episode"] = max_steps * a.frame_skip + (1 if a.fire_reset else 0)
-    env = gym.make(cfg.id, render_mode=render_mode, max_episode_steps=None, **kwargs)
+    env = gym.make(bare_env_id(cfg.id), render_mode=render_mode, max_episode_steps=None, **kwargs)
     if getattr(env.unwrapped, "continuous", False):
         env = ContinuousResetActions(env)
     if "MontezumaRevenge" in cfg.id:

@@ -8,12 +8,14 @@ normalisation) happen in the collector, so episode returns are always the raw on
 
 from __future__ import annotations
 
+import importlib
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from types import ModuleType
 
 import gymnasium as gym
 
-from rlstudy.config.defaults import env_family, is_atari
+from rlstudy.config.defaults import bare_env_id, env_family, is_atari, split_env_id
 from rlstudy.config.schema import EnvConfig
 from rlstudy.envs.toy import register_toy_envs
 from rlstudy.errors import RLStudyError, did_you_mean
@@ -31,25 +33,103 @@ def _register(env_id: str) -> None:
         _ALE_REGISTERED = True
 
 
-def check_env_id(env_id: str) -> None:
-    """Fail with close matches when the id is not registered."""
-    _register(env_id)
-    if env_id in gym.registry:
+_APPLIED: set[str] = set()
+"""``env.imports`` entries done in this process (a ``module:function`` is called once)."""
+
+
+def _import(name: str, where: str) -> ModuleType:
+    try:
+        return importlib.import_module(name)
+    except Exception as e:  # the module's own import-time failure too: one line, no traceback
+        detail = str(e) if isinstance(e, ImportError) else f"{type(e).__name__}: {e}"
+        raise RLStudyError(
+            f"{where}: cannot import {name!r} ({detail}); install its package or fix the name"
+        ) from None
+
+
+def _split_entry(entry: object) -> tuple[str, str]:
+    if isinstance(entry, str):
+        module, _, function = entry.partition(":")
+        if module and ":" not in function and (function or not entry.endswith(":")):
+            return module, function
+    raise RLStudyError(
+        f"env.imports: bad entry {entry!r}; use 'module' or 'module:function' "
+        "(e.g. 'minigrid' or 'minatar.gym:register_envs')"
+    )
+
+
+def _module_of(env_id: str) -> str | None:
+    """The ``module`` of ``module:EnvId`` (None for a bare id), refusing what gymnasium.make cannot read."""
+    module, bare = split_env_id(env_id)
+    if module is not None and (not module or not bare or ":" in bare):
+        raise RLStudyError(
+            f"malformed environment id {env_id!r}: use 'EnvId' or 'module:EnvId' "
+            "(e.g. 'minigrid:MiniGrid-Empty-5x5-v0')"
+        )
+    return module
+
+
+def apply_env_imports(imports: Sequence[str] = (), env_id: str | None = None) -> list[str]:
+    """Import each ``env.imports`` entry (calling its function, once per process), then the module of a
+    ``module:EnvId`` id, so that the env is registered; returns the modules, for messages."""
+    modules: list[str] = []
+    for entry in imports:
+        module, function = _split_entry(entry)
+        modules.append(module)
+        if entry in _APPLIED:
+            continue
+        mod = _import(module, "env.imports")
+        if function:
+            fn = getattr(mod, function, None)
+            if not callable(fn):
+                public = [n for n in dir(mod) if not n.startswith("_") and callable(getattr(mod, n, None))]
+                what = "no function" if fn is None else "a value, not a function,"
+                raise RLStudyError(
+                    f"env.imports: module {module!r} has {what} named {function!r}"
+                    f"{did_you_mean(function, public)}"
+                )
+            try:
+                fn()
+            except Exception as e:
+                raise RLStudyError(f"env.imports: {entry}() failed ({type(e).__name__}: {e})") from None
+        _APPLIED.add(entry)
+    prefix = _module_of(env_id) if env_id is not None else None
+    if prefix is not None:
+        _import(prefix, f"env.id {env_id!r}")
+        modules.append(prefix)
+    return list(dict.fromkeys(modules))
+
+
+def check_env_id(env_id: str, imports: Sequence[str] = ()) -> None:
+    """Apply ``imports`` and the id's ``module:`` prefix, then fail with close matches when the id is
+    not registered."""
+    modules = apply_env_imports(imports, env_id)
+    bare = bare_env_id(env_id)
+    _register(bare)
+    if bare in gym.registry:
         return
     if not _ALE_REGISTERED:
         import ale_py
 
         gym.register_envs(ale_py)
-    hint = did_you_mean(env_id, gym.registry.keys())
+    hint = did_you_mean(bare, gym.registry.keys())
+    if modules:
+        how = f"; imported {', '.join(modules)}, which did not register it"
+    else:
+        how = "; if a package registers it, name its module as 'module:EnvId' or in env.imports"
     raise RLStudyError(
-        f"unknown environment id {env_id!r}{hint}; see gymnasium.pprint_registry() for all ids"
+        f"unknown environment id {bare!r}{hint}{how}; see gymnasium.pprint_registry() for all ids"
     )
 
 
 def _atari_thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.Env]:
     from rlstudy.envs.atari import make_single
 
-    return lambda: make_single(cfg, render_mode)
+    def make() -> gym.Env:
+        apply_env_imports(cfg.imports, cfg.id)  # again in an async worker's own process
+        return make_single(cfg, render_mode)
+
+    return make
 
 
 def _thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.Env]:
@@ -57,7 +137,8 @@ def _thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.Env]:
         kwargs = dict(cfg.kwargs)
         if cfg.max_episode_steps is not None:
             kwargs["max_episode_steps"] = cfg.max_episode_steps
-        return gym.make(cfg.id, render_mode=render_mode, **kwargs)
+        apply_env_imports(cfg.imports, cfg.id)  # again in an async worker's own process
+        return gym.make(bare_env_id(cfg.id), render_mode=render_mode, **kwargs)
 
     return make
 
@@ -71,12 +152,12 @@ def make_vec_env(
     """Build (and seed, when ``seed`` is given) the vector env described by ``cfg``. Training and
     evaluation use the same env: the training-only signals (life-loss terminations, FIRE after a lost
     life, reward clipping) are made by the collector."""
-    check_env_id(cfg.id)
+    check_env_id(cfg.id, cfg.imports)
     n = num_envs or cfg.num_envs
     family = env_family(cfg.id)
     if family == "mujoco":
         os.environ.setdefault("MUJOCO_GL", "egl")
-    spec = gym.registry[cfg.id]
+    spec = gym.registry[bare_env_id(cfg.id)]
     mode = cfg.vectorization
     if mode == "auto":
         # Montezuma's Revenge keeps the Gymnasium path, whose env exposes the RAM that gives the room
@@ -95,7 +176,9 @@ def make_vec_env(
             kwargs = dict(cfg.kwargs)
             if cfg.max_episode_steps is not None:
                 kwargs["max_episode_steps"] = cfg.max_episode_steps
-            envs = gym.make_vec(cfg.id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+            envs = gym.make_vec(
+                bare_env_id(cfg.id), num_envs=n, vectorization_mode="vector_entry_point", **kwargs
+            )
         else:
             thunk = _atari_thunk(cfg, render_mode) if family == "atari" else _thunk(cfg, render_mode)
             cls = gym.vector.AsyncVectorEnv if mode == "async" else gym.vector.SyncVectorEnv

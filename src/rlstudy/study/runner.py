@@ -325,11 +325,15 @@ def default_workers() -> int:
     return max(1, usable_cores())
 
 
-def _image_obs(env_id: str, cache: dict[str, bool]) -> bool:
-    """Whether the env's observations are images (a network then gains from more than one thread)."""
+def _image_obs(env_id: str, cache: dict[str, bool], imports: list[str] | None = None) -> bool:
+    """Whether the env's observations are images (a network then gains from more than one thread);
+    ``imports``: the cell's ``env.imports``, applied first."""
     if env_id not in cache:
         import gymnasium as gym
 
+        from rlstudy.envs.factory import check_env_id
+
+        check_env_id(env_id, imports or [])
         env = gym.make(env_id)
         cache[env_id] = len(env.observation_space.shape or ()) == 3
         env.close()
@@ -340,7 +344,12 @@ def cell_threads(study: Study, threads: int) -> dict[str, int]:
     """Torch threads per cell: the pool's share for image observations, one for vector ones (their
     small networks' kernels are too short to split: ``train/threads.py``)."""
     cache: dict[str, bool] = {}
-    return {c.id: threads if _image_obs(c.env, cache) else 1 for c in study.cells}
+    from rlstudy.config.load import env_imports
+
+    return {
+        c.id: threads if _image_obs(c.env, cache, env_imports(study.base, list(c.overrides), c.algo)) else 1
+        for c in study.cells
+    }
 
 
 # --- one process per folder and per cell, and no silent drift ----------------------------------

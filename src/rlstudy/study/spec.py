@@ -547,14 +547,14 @@ def expand(spec: StudySpec, scale: float | None = None) -> list[Cell]:
     return cells
 
 
-def _action_kind(env_id: str, cache: dict[str, Any]) -> Any:
-    """The action space of one env id (made once, closed at once)."""
+def _action_kind(env_id: str, cache: dict[str, Any], imports: list[str] | None = None) -> Any:
+    """The action space of one env id (made once, closed at once), after the cell's ``env.imports``."""
     if env_id not in cache:
         import gymnasium as gym
 
         from rlstudy.envs.factory import check_env_id
 
-        check_env_id(env_id)
+        check_env_id(env_id, imports or [])
         env = gym.make(env_id)
         cache[env_id] = env.action_space
         env.close()
@@ -565,7 +565,7 @@ def check_cells(study: Study) -> None:
     """Resolve each cell's config (unknown keys, bad values, unknown env ids) and refuse algorithms
     whose action spaces do not include their env's, naming every such cell."""
     from rlstudy.algos import ALGORITHMS
-    from rlstudy.config.load import build_config
+    from rlstudy.config.load import build_config, env_imports
 
     spaces: dict[str, Any] = {}
     bad = []
@@ -575,7 +575,7 @@ def check_cells(study: Study) -> None:
                 f"unknown algorithm {c.algo!r} in grid.algo{did_you_mean(c.algo, ALGORITHMS)}; "
                 f"available: {', '.join(ALGORITHMS)}"
             )
-        space = _action_kind(c.env, spaces)
+        space = _action_kind(c.env, spaces, env_imports(study.base, list(c.overrides), c.algo))
         allowed = ALGORITHMS[c.algo].action_spaces
         if not isinstance(space, allowed):
             bad.append((c, type(space).__name__, " or ".join(s.__name__ for s in allowed)))
