@@ -17,6 +17,7 @@ import gymnasium as gym
 
 from rlstudy.config.defaults import bare_env_id, env_family, is_atari, split_env_id
 from rlstudy.config.schema import EnvConfig
+from rlstudy.envs.spaces import adapt_observations, adapt_vector_observations
 from rlstudy.envs.toy import register_toy_envs
 from rlstudy.errors import RLStudyError, did_you_mean
 
@@ -127,7 +128,7 @@ def _atari_thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.En
 
     def make() -> gym.Env:
         apply_env_imports(cfg.imports, cfg.id)  # again in an async worker's own process
-        return make_single(cfg, render_mode)
+        return adapt_observations(make_single(cfg, render_mode), cfg.id)
 
     return make
 
@@ -138,7 +139,8 @@ def _thunk(cfg: EnvConfig, render_mode: str | None) -> Callable[[], gym.Env]:
         if cfg.max_episode_steps is not None:
             kwargs["max_episode_steps"] = cfg.max_episode_steps
         apply_env_imports(cfg.imports, cfg.id)  # again in an async worker's own process
-        return gym.make(bare_env_id(cfg.id), render_mode=render_mode, **kwargs)
+        env = gym.make(bare_env_id(cfg.id), render_mode=render_mode, **kwargs)
+        return adapt_observations(env, cfg.id)
 
     return make
 
@@ -151,7 +153,9 @@ def make_vec_env(
 ) -> gym.vector.VectorEnv:
     """Build (and seed, when ``seed`` is given) the vector env described by ``cfg``. Training and
     evaluation use the same env: the training-only signals (life-loss terminations, FIRE after a lost
-    life, reward clipping) are made by the collector."""
+    life, reward clipping) are made by the collector. Discrete observations come one-hot encoded
+    (a float32 Box); any other space but Box is refused here, before a network is made
+    (``envs/spaces.py``)."""
     check_env_id(cfg.id, cfg.imports)
     n = num_envs or cfg.num_envs
     family = env_family(cfg.id)
@@ -169,7 +173,7 @@ def make_vec_env(
         if mode == "vector_entry_point" and family == "atari":
             from rlstudy.envs.atari import make_fast
 
-            envs = make_fast(cfg, n)
+            envs = adapt_vector_observations(make_fast(cfg, n), cfg.id)
         elif mode == "vector_entry_point":
             if spec.vector_entry_point is None:
                 raise RLStudyError(f"{cfg.id} has no vectorised implementation; use env.vectorization=sync")
@@ -179,6 +183,7 @@ def make_vec_env(
             envs = gym.make_vec(
                 bare_env_id(cfg.id), num_envs=n, vectorization_mode="vector_entry_point", **kwargs
             )
+            envs = adapt_vector_observations(envs, cfg.id)
         else:
             thunk = _atari_thunk(cfg, render_mode) if family == "atari" else _thunk(cfg, render_mode)
             cls = gym.vector.AsyncVectorEnv if mode == "async" else gym.vector.SyncVectorEnv

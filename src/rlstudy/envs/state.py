@@ -1,7 +1,7 @@
 """Capture and restore the state of running environments, so a resumed run continues its episodes.
 
-Supported: Gymnasium's classic-control envs (their physical state and RNG) in a SyncVectorEnv or
-CartPole's own vector env, MuJoCo envs (the full integration state through ``mj_getState`` and the RNG),
+Supported: Gymnasium's classic-control envs and FrozenLake / CliffWalking (their state and RNG) in a
+SyncVectorEnv or CartPole's own vector env, MuJoCo envs (the full integration state through ``mj_getState`` and the RNG),
 ALE envs (``cloneState(include_rng=True)``), any env that defines ``get_state()`` / ``set_state()``,
 and the wrappers' counters (time limit, order enforcing, Atari preprocessing, frame stacks) plus the
 vector env's autoreset flags. ``capture`` returns None for anything else: the caller then says that
@@ -27,6 +27,8 @@ CLASSIC_STATE: dict[str, tuple[str, ...]] = {
     "MountainCarEnv": ("state",),
     "Continuous_MountainCarEnv": ("state",),
     "AcrobotEnv": ("state",),
+    "FrozenLakeEnv": ("s", "lastaction"),
+    "CliffWalkingEnv": ("s", "lastaction"),
 }
 # Per wrapper class: the counters it keeps.
 WRAPPER_STATE: dict[str, tuple[str, ...]] = {
@@ -50,6 +52,7 @@ STATELESS_WRAPPERS = {
     "RescaleAction",
     "FireReset",
     "RoomInfo",
+    "OneHotObservation",
 }
 
 
