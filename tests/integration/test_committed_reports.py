@@ -70,3 +70,11 @@ def test_export_copies_what_the_report_reads_and_no_checkpoint(tmp_path: Path) -
         assert (out / c["id"] / "status.json").is_file() and (out / c["id"] / "episodes.csv").is_file()
     assert not [p for p in written if "checkpoints" in p.parts or p.suffix in (".pt", ".mp4")]
     shutil.rmtree(out)
+    # a study in several sittings commits its finished cells only
+    unfinished = tmp_path / "partial"
+    shutil.copytree(folder, unfinished)
+    first = json.loads((unfinished / "cells.json").read_text())["cells"][0]["id"]
+    status = json.loads((unfinished / first / "status.json").read_text())
+    (unfinished / first / "status.json").write_text(json.dumps({**status, "state": "running"}))
+    export_study(unfinished, out, done_only=True)
+    assert not (out / first).exists() and len(list(out.glob("*/*/s*"))) == len(cells) - 1

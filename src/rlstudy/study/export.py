@@ -34,10 +34,14 @@ def _thin_csv(src: Path, dest: Path, rows: int) -> None:
     dest.write_text("".join(header + body))
 
 
-def export_study(study_dir: str | Path, dest: str | Path, update_rows: int | None = None) -> list[Path]:
+def export_study(
+    study_dir: str | Path, dest: str | Path, update_rows: int | None = None, done_only: bool = False
+) -> list[Path]:
     """Copy the study's small per-cell data to ``dest`` (``updates.csv`` thinned to about
-    ``update_rows`` rows when given); returns the files written."""
-    from rlstudy.study.runner import read_cells
+    ``update_rows`` rows when given; ``done_only``: finished cells alone, so that a study run in
+    several sittings commits what is finished and a rerun of the study on ``dest`` skips those cells
+    and starts the others afresh); returns the files written."""
+    from rlstudy.study.runner import read_cells, read_status
 
     src, out = Path(study_dir), Path(dest)
     cells = read_cells(src)["cells"]
@@ -50,7 +54,7 @@ def export_study(study_dir: str | Path, dest: str | Path, update_rows: int | Non
             written.append(Path(shutil.copy2(src / name, out / name)))
     for c in cells:
         cell_src, cell_out = src / c["id"], out / c["id"]
-        if not cell_src.is_dir():
+        if not cell_src.is_dir() or (done_only and read_status(cell_src).get("state") != "done"):
             continue
         files = [cell_src / n for n in CELL_FILES if (cell_src / n).is_file()]
         files += sorted((cell_src / "eval").glob("*.json")) if (cell_src / "eval").is_dir() else []
