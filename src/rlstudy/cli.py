@@ -110,7 +110,9 @@ def _study_parsers(sub: Any) -> None:
     s.add_argument("file", help="study YAML file (see studies/)")
     s.add_argument("--out", help="study folder (default studies/<name>)")
     s.add_argument("--backend", choices=["local", "ray"], default="local")
-    s.add_argument("--workers", type=int, help="cells in flight at once (default: one per core this process may use)")
+    s.add_argument(
+        "--workers", type=int, help="cells in flight at once (default: one per core this process may use)"
+    )
     s.add_argument(
         "--ray-address",
         help="join this Ray cluster: HOST:6379 from one of its nodes, ray://HOST:10001 (Ray Client) "
