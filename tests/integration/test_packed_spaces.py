@@ -230,6 +230,7 @@ def test_normalised_observations_leave_image_parts_to_the_network(tmp_path: Path
     ("algo", "env", "extra"),
     [
         ("ppo", DOORKEY, ["env.num_envs=2", "algo.n_steps=64", DICT]),
+        ("ppo", DOORKEY, ["env.num_envs=2", "algo.n_steps=64"]),  # the family's FlatObsWrapper
         ("dqn", MINATAR, [MINATAR_IMPORT, "algo.learning_starts=100", "algo.buffer_size=2000"]),
     ],
 )

@@ -3,8 +3,8 @@
 Supported: Gymnasium's classic-control envs and FrozenLake / CliffWalking (their state and RNG) in a
 SyncVectorEnv or CartPole's own vector env, MuJoCo envs (the full integration state through ``mj_getState`` and the RNG),
 ALE envs (``cloneState(include_rng=True)``), the pure-Python MiniGrid and MinAtar envs (their
-attributes pickled, and read back by an unpickler that builds only their own, NumPy's and builtin
-types: ``PURE_PYTHON``), any env that defines ``get_state()`` / ``set_state()``,
+attribute graph written as plain data by ``envs.objstate``, which builds back only their own classes
+and NumPy's RNGs: ``PURE_PYTHON``), any env that defines ``get_state()`` / ``set_state()``,
 and the wrappers' counters (time limit, order enforcing, Atari preprocessing, frame stacks) plus the
 vector env's autoreset flags. ``capture`` returns None for anything else: the caller then says that
 resume is exact for the learner but not for the episodes in flight.
@@ -15,13 +15,13 @@ The result is plain data (numbers, lists, dicts, numpy arrays, bytes); ``io.chec
 from __future__ import annotations
 
 import copy
-import io
-import pickle
 from collections import deque
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from rlstudy.envs.objstate import Unsupported, from_plain, to_plain
 
 # Per unwrapped env class: the attributes that change while it runs (besides its RNG).
 CLASSIC_STATE: dict[str, tuple[str, ...]] = {
@@ -59,30 +59,20 @@ STATELESS_WRAPPERS = {
     "OneHotObservation",
     "ImageObservation",
     "PackedObservation",
-    "ImgObsWrapper",
+    "ImgObsWrapper",  # MiniGrid's observation transforms; FlatObsWrapper's cache follows the mission
+    "FlatObsWrapper",
+    "FullyObsWrapper",
+    "RGBImgObsWrapper",
+    "RGBImgPartialObsWrapper",
+    "OneHotPartialObsWrapper",
 }
 # Pure-Python env packages whose envs' state is their attributes (less spaces, rendering and the RNG,
-# which is saved apart): pickled, and unpickled building only these packages' and NumPy's types.
+# which is saved apart), written as plain data; only these packages' classes are built back.
 PURE_PYTHON = ("minigrid", "minatar")
 _NOT_STATE = {
     "action_space", "observation_space", "spec", "metadata", "render_mode", "window", "clock",
     "_np_random", "_np_random_seed", "mission_space",
 }  # fmt: skip
-_SAFE_BUILTINS = {"set", "frozenset", "slice", "range", "complex", "bytearray", "getattr"}
-
-
-class _EnvUnpickler(pickle.Unpickler):
-    """Builds only the types of ``PURE_PYTHON`` packages, NumPy's and plain builtins."""
-
-    def find_class(self, module: str, name: str) -> Any:
-        top = module.split(".")[0]
-        if (
-            top in PURE_PYTHON
-            or top in ("numpy", "collections")
-            or (module == "builtins" and name in _SAFE_BUILTINS)
-        ):
-            return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"env state refers to {module}.{name}, which is not an env type")
 
 
 def _rng_state(env: Any) -> dict[str, Any] | None:
@@ -117,7 +107,11 @@ def _capture_core(env: Any) -> dict[str, Any] | None:
         return {"kind": "mujoco", "integration": buf, "derived": derived, "rng": _rng_state(env)}
     if type(env).__module__.split(".")[0] in PURE_PYTHON:
         attrs = {k: v for k, v in vars(env).items() if k not in _NOT_STATE}
-        return {"kind": "pickled", "attrs": pickle.dumps(attrs, protocol=5), "rng": _rng_state(env)}
+        try:
+            plain = to_plain(attrs, PURE_PYTHON)
+        except Unsupported:
+            return None
+        return {"kind": "objects", "attrs": plain, "rng": _rng_state(env)}
     if hasattr(env, "ale") and type(env).__name__ == "AtariEnv":
         return {
             "kind": "ale",
@@ -145,8 +139,8 @@ def _restore_core(env: Any, s: dict[str, Any]) -> None:
         mujoco.mj_setState(env.model, env.data, s["integration"], spec)
         for k, v in s["derived"].items():
             getattr(env.data, k)[...] = v
-    elif kind == "pickled":
-        vars(env).update(_EnvUnpickler(io.BytesIO(s["attrs"])).load())
+    elif kind == "objects":
+        vars(env).update(from_plain(s["attrs"], PURE_PYTHON))
     elif kind == "ale":
         import ale_py
 

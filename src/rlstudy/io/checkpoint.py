@@ -35,7 +35,7 @@ def encode(x: Any) -> Any:
     """Plain data that ``torch.load(weights_only=True)`` reads back: numpy arrays, bytes, tuples and
     deques become tagged tensors and lists. ``decode`` inverts it."""
     if isinstance(x, np.ndarray):
-        return {"__ndarray__": torch.from_numpy(np.ascontiguousarray(x).copy())}
+        return {"__ndarray__": torch.from_numpy(np.array(x, order="C"))}  # a copy; 0-d stays 0-d
     if isinstance(x, np.generic):
         return x.item()
     if isinstance(x, bytes | bytearray):
