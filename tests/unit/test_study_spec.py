@@ -5,16 +5,15 @@ study field (or the nearest valid name) to use instead."""
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from rlstudy.errors import ConfigError
 from rlstudy.runconfig.load import build_config, parse_override
 from rlstudy.study import stats
 from rlstudy.study.spec import STUDY_OWNED, load_study, pinned_overrides
+from spec_files import changed, refused_one_line
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -27,24 +26,11 @@ BASE: dict[str, Any] = {
 
 def study(**changes: Any) -> dict[str, Any]:
     """BASE with dotted keys replaced (``grid.params={...}``)."""
-    data = copy.deepcopy(BASE)
-    for key, value in changes.items():
-        node = data
-        *parents, last = key.split("__")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[last] = value
-    return data
+    return changed(BASE, **changes)
 
 
 def refused(data: dict[str, Any], *words: str, check: bool = False) -> str:
-    with pytest.raises(ConfigError) as info:
-        load_study(data, check=check)
-    text = str(info.value)
-    assert len(text.splitlines()) == 1, text
-    for w in words:
-        assert w in text, text
-    return text
+    return refused_one_line(lambda: load_study(data, check=check), *words)
 
 
 def test_params_axis_on_intrinsic_name_is_refused() -> None:

@@ -5,16 +5,15 @@ cells (the study file's models and checks, not copies of them)."""
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import pytest
 
-from rlstudy.errors import ConfigError
 from rlstudy.runconfig.load import build_config, parse_override
 from rlstudy.study import stats
 from rlstudy.tuning.search import aggregate, run_score, search_plan
 from rlstudy.tuning.spec import TRIAL_PINS, TUNE_OWNED, load_tune, parse_param
+from spec_files import changed, refused_one_line
 
 BASE: dict[str, Any] = {
     "name": "t",
@@ -29,24 +28,11 @@ BASE: dict[str, Any] = {
 
 def tune(**changes: Any) -> dict[str, Any]:
     """BASE with keys replaced (``a__b`` for nested ones)."""
-    data = copy.deepcopy(BASE)
-    for key, value in changes.items():
-        node = data
-        *parents, last = key.split("__")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[last] = value
-    return data
+    return changed(BASE, **changes)
 
 
 def refused(data: dict[str, Any], *words: str, check: bool = True) -> str:
-    with pytest.raises(ConfigError) as info:
-        load_tune(data, check=check)
-    text = str(info.value)
-    assert len(text.splitlines()) == 1, text
-    for w in words:
-        assert w in text, text
-    return text
+    return refused_one_line(lambda: load_tune(data, check=check), *words)
 
 
 @pytest.mark.parametrize(

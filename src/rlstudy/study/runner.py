@@ -148,22 +148,34 @@ def run_cell(
 ) -> int:
     """Train one cell to its budget (resuming from its newest checkpoint), then evaluate it with the
     study's protocol; returns an exit code (0 done, 128 + signal when stopped by one, 1 on error)."""
+    run_dir = Path(out) / cell["id"]
+    return run_leased(
+        run_dir / LEASE, cell, f"study: {cell['id']}", threads,
+        lambda: _run_cell(cell, run_dir, base, eval_spec, threads), cell=cell["id"],
+    )  # fmt: skip
+
+
+def run_leased(
+    path: Path, job: dict[str, Any], label: str, threads: int, body: Callable[[], int], **extra: Any
+) -> int:
+    """A worker's entry (a study's cell, a search's trial): pin the BLAS threads, take the job's
+    lease at ``path`` for the driver named in ``job`` and return ``body()`` under it, or ``HELD``
+    when another live process holds it (it is run by that one, never twice)."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
-    run_dir = Path(out) / cell["id"]
     try:
         held = lease.acquire(
-            run_dir / LEASE,
-            driver_pid=cell.get("driver_pid"),
-            driver_host=cell.get("driver_host"),
+            path,
+            driver_pid=job.get("driver_pid"),
+            driver_host=job.get("driver_host"),
             wait_remote_s=lease.STALE_S + 2 * lease.HEARTBEAT_S,
-            cell=cell["id"],
+            **extra,
         )
     except lease.LeaseHeld as e:
-        print(f"study: {cell['id']} is run by {e}; not starting it twice", file=sys.stderr)
+        print(f"{label} is run by {e}; not starting it twice", file=sys.stderr)
         return HELD
     with held:
-        return _run_cell(cell, run_dir, base, eval_spec, threads)
+        return body()
 
 
 def _run_cell(

@@ -49,7 +49,6 @@ from rlstudy.io.logging import read_csv
 from rlstudy.runconfig.load import build_config, dump_config, env_imports
 from rlstudy.study import lease, plan
 from rlstudy.study.runner import (
-    HELD,
     ORPHAN_WAIT_S,
     _death,
     _LocalPool,
@@ -58,6 +57,7 @@ from rlstudy.study.runner import (
     image_obs,
     reached,
     read_status,
+    run_leased,
     run_study,
     take_study_lock,
     write_status,
@@ -108,23 +108,12 @@ def _evals(run_dir: Path) -> list[tuple[int, float]]:
 def run_trial(job: dict[str, Any], out: str, threads: int) -> int:
     """Run one trial to its end, pruned or complete, and tell the store (0); 128 + signal when stopped
     by one, untold (the driver asks its values again); ``HELD`` when another live process holds it."""
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(threads)
     folder = Path(out)
     tdir = st.trial_dir(folder, int(job["number"]))
-    try:
-        held = lease.acquire(
-            tdir / LEASE,
-            driver_pid=job.get("driver_pid"),
-            driver_host=job.get("driver_host"),
-            wait_remote_s=lease.STALE_S + 2 * lease.HEARTBEAT_S,
-            trial=job["number"],
-        )
-    except lease.LeaseHeld as e:
-        print(f"tune: trial {job['number']} is run by {e}; not starting it twice", file=sys.stderr)
-        return HELD
-    with held:
-        return _run_trial(job, folder, tdir, threads)
+    return run_leased(
+        tdir / LEASE, job, f"tune: trial {job['number']}", threads,
+        lambda: _run_trial(job, folder, tdir, threads), trial=job["number"],
+    )  # fmt: skip
 
 
 def _ray_trial(args: tuple[Any, ...]) -> int:
