@@ -146,6 +146,14 @@ def _study_parsers(sub: Any) -> None:
         action="store_true",
         help="continue cells whose budget grew from their checkpoints (schedules re-planned over the new total)",
     )
+    s.add_argument(
+        "--only",
+        action="append",
+        metavar="KEY=V[,V]",
+        help="train only the cells with these values (KEY: algo, env, intrinsic or seed; repeat for "
+        "several keys, e.g. --only env=MiniGrid-DoorKey-8x8-v0 --only intrinsic=none,rnd); the others "
+        "are left as they are",
+    )
 
     st = sub.add_parser(
         "study-status", help="a table of a study's cells: state, steps, last evaluation, error"
@@ -390,6 +398,7 @@ def _study(args: argparse.Namespace) -> int:
         rerun_changed=args.rerun_changed,
         grow=args.grow,
         gpus_per_cell=args.gpus_per_cell,
+        only=args.only,
     )
     if args.dry_run:
         return 0

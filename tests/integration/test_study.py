@@ -394,3 +394,27 @@ def test_budget_in_episodes_then_grown_by_episodes(tmp_path, capsys) -> None:
     status = read_status(cell)
     assert status["state"] == "done" and status["episodes"] >= 9 > first
     assert status["grown_from"] == [{"steps": 5000, "episodes": 4}]
+
+
+def test_only_trains_the_chosen_cells_and_leaves_the_rest(tmp_path, capsys) -> None:
+    """`--only KEY=V[,V]` runs the matching cells alone (exit 0 when they are done); a later run
+    without it trains the rest and skips those; a filter that matches nothing is refused in one line."""
+    path = write_study(tmp_path, **{"grid.algo": ["ppo", "dqn"], "grid.seeds": 2, "budget.steps": 512})
+    out = tmp_path / "out"
+    for bad, words in [
+        (["--only", "algorithm=ppo"], ["unknown key 'algorithm'", "'algo'"]),
+        (["--only", "algo=ppp"], ["no algo 'ppp'", "did you mean 'ppo'", "it has dqn, ppo"]),
+        (["--only", "seed"], ["KEY=VALUE"]),
+    ]:
+        assert main(["study", str(path), "--out", str(out), *bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+        assert not out.exists()
+    assert main(["study", str(path), "--out", str(out), "--only", "algo=ppo", "--only", "seed=1"]) == 0
+    assert "1 of 4 cells chosen by --only" in capsys.readouterr().err
+    states = {r["id"]: r["state"] for r in study_rows(out)}
+    assert states.pop("CartPole-v1/ppo-none/s1") == "done"
+    assert set(states.values()) == {"pending"} and len(states) == 3
+    assert main(["study", str(path), "--out", str(out)]) == 0
+    assert "1 of 4 cells already done" in capsys.readouterr().err
+    assert {r["state"] for r in study_rows(out)} == {"done"}

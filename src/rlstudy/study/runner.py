@@ -59,7 +59,7 @@ from rlstudy.errors import RLStudyError
 from rlstudy.io.checkpoint import complete_checkpoints
 from rlstudy.runconfig.load import env_imports
 from rlstudy.study import lease, plan
-from rlstudy.study.spec import Cell, Study, load_study
+from rlstudy.study.spec import Cell, Study, load_study, select_cells
 from rlstudy.train.threads import MAX_THREADS, auto_threads, usable_cores
 
 STATUS = "status.json"
@@ -483,6 +483,7 @@ def run_study(
     rerun_changed: bool = False,
     grow: bool = False,
     gpus_per_cell: float | None = None,
+    only: list[str] | None = None,
 ) -> dict[str, Any]:
     """Train every cell of a study that is not done yet; returns ``{"out", "states": {id: state},
     "interrupted"}``. Running it again skips finished cells and resumes unfinished ones.
@@ -491,7 +492,9 @@ def run_study(
     cells in flight at once (default: the cores this process may use locally; for Ray, the
     cluster's CPUs). ``gpus_per_cell`` (Ray only): GPUs each cell's task declares when the study's
     device is cuda (or auto on a cluster with GPUs); default 1, a fraction lets several cells share
-    a GPU. ``dry_run`` prints one line per cell and its budget and writes nothing. A started cell
+    a GPU. ``only`` (``["env=MiniGrid-DoorKey-8x8-v0", "intrinsic=none,rnd"]``) trains just the cells
+    matching every filter (``select_cells``) and returns their states alone; the others are left as
+    they are. ``dry_run`` prints one line per cell and its budget and writes nothing. A started cell
     the study file now plans otherwise is refused unless ``rerun_changed`` (train it again from
     scratch) or, when only its budget grew, ``grow`` (continue it; see the module's docstring)."""
     say = log or (lambda line: print(line, file=sys.stderr))
@@ -507,33 +510,37 @@ def run_study(
     factor = study.spec.scale if scale is None else scale
     folder = Path(out).expanduser() if out is not None else Path("studies") / study.spec.name
     folder = Path(os.path.abspath(folder))  # before any task sees it: a Ray worker runs elsewhere
+    selected = select_cells(study.cells, only)
     if dry_run:
-        width = max(len(c.id) for c in study.cells)
-        for c in study.cells:
+        width = max(len(c.id) for c in selected)
+        for c in selected:
             budget = (
                 f"{c.steps:>12,d} steps"
                 if c.episodes is None
                 else f"{c.episodes:,d} episodes (at most {c.steps:,d} steps)"
             )
             print(f"{c.id:{width}s}  {budget}  ({c.algo} on {c.env}, intrinsic {c.intrinsic}, seed {c.seed})")
-        total = sum(c.steps for c in study.cells)
-        episodes = sum(c.episodes or 0 for c in study.cells)
+        total = sum(c.steps for c in selected)
+        episodes = sum(c.episodes or 0 for c in selected)
         what = (
             f"{total:,d} environment steps"
             if not episodes
             else f"{episodes:,d} episodes (at most {total:,d} steps)"
         )
-        print(f"{len(study.cells)} cells, {what} in all (scale {factor:g}); nothing written")
-        return {"out": str(folder), "states": {c.id: "pending" for c in study.cells}, "interrupted": False}
+        of = f" (of the study's {len(study.cells)}, by --only)" if only else ""
+        print(f"{len(selected)} cells{of}, {what} in all (scale {factor:g}); nothing written")
+        return {"out": str(folder), "states": {c.id: "pending" for c in selected}, "interrupted": False}
     folder.mkdir(parents=True, exist_ok=True)
     with take_study_lock(folder):
         check_leases(study, folder)
         prints, grown = check_drift(study, folder, rerun_changed, grow)
         write_study_files(study, folder, factor, prints)
-        todo = [c for c in study.cells if cell_state(folder / c.id, c) != "done"]
-        skipped = len(study.cells) - len(todo)
+        todo = [c for c in selected if cell_state(folder / c.id, c) != "done"]
+        skipped = len(selected) - len(todo)
+        if only:
+            say(f"study: {len(selected)} of {len(study.cells)} cells chosen by --only; the others left as they are")
         if skipped:
-            say(f"study: {skipped} of {len(study.cells)} cells already done; skipping them")
+            say(f"study: {skipped} of {len(selected)} cells already done; skipping them")
         eval_spec = study.spec.eval.model_dump()
         if backend == "local":
             n = min(workers or default_workers(), max(1, len(todo)))
@@ -561,7 +568,7 @@ def run_study(
         interrupted = _drive(
             study, folder, todo, launcher, eval_spec, cell_threads(study, threads), retries, say, extra
         )
-    states = {c.id: cell_state(folder / c.id, c) for c in study.cells}
+    states = {c.id: cell_state(folder / c.id, c) for c in selected}
     failed = [i for i, s in states.items() if s == "failed"]
     say(
         f"study {study.spec.name}: {sum(s == 'done' for s in states.values())} of {len(states)} cells done"

@@ -382,6 +382,34 @@ def flow(value: Any) -> str:
     return text.removesuffix("\n...").strip()
 
 
+ONLY_KEYS = ("algo", "env", "intrinsic", "seed")
+"""The cell fields ``rlstudy study --only`` selects on."""
+
+
+def select_cells(cells: list[Cell], only: list[str] | tuple[str, ...] | None) -> list[Cell]:
+    """The cells matching every ``KEY=VALUE[,VALUE...]`` filter (KEY one of ``ONLY_KEYS``; a value
+    is a grid value as the study file writes it). A filter no cell matches is refused in one line
+    naming the values the grid has, so a misspelt filter never runs nothing quietly."""
+    chosen = list(cells)
+    for item in only or ():
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        if not sep or not values.strip():
+            raise ConfigError(f"--only {item!r}: write KEY=VALUE[,VALUE...] with KEY one of {', '.join(ONLY_KEYS)}")
+        if key not in ONLY_KEYS:
+            raise ConfigError(
+                f"--only {item!r}: unknown key {key!r}{did_you_mean(key, ONLY_KEYS)}; use one of {', '.join(ONLY_KEYS)}"
+            )
+        wanted = {v.strip() for v in values.split(",") if v.strip()}
+        present = sorted({str(getattr(c, key)) for c in cells}, key=lambda v: (len(v), v))
+        for v in sorted(wanted - set(present)):
+            raise ConfigError(
+                f"--only {item!r}: the grid has no {key} {v!r}{did_you_mean(v, present)}; it has {', '.join(present)}"
+            )
+        chosen = [c for c in chosen if str(getattr(c, key)) in wanted]
+    return chosen
+
+
 STUDY_OWNED: dict[str, tuple[str | None, str]] = {
     "algo.name": ("grid.algo", "write `grid: {{algo: {many}}}`"),
     "env.id": ("grid.env", "write `grid: {{env: {many}}}`"),
