@@ -538,7 +538,9 @@ def run_study(
         todo = [c for c in selected if cell_state(folder / c.id, c) != "done"]
         skipped = len(selected) - len(todo)
         if only:
-            say(f"study: {len(selected)} of {len(study.cells)} cells chosen by --only; the others left as they are")
+            say(
+                f"study: {len(selected)} of {len(study.cells)} cells chosen by --only; the others left as they are"
+            )
         if skipped:
             say(f"study: {skipped} of {len(selected)} cells already done; skipping them")
         eval_spec = study.spec.eval.model_dump()

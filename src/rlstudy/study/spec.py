@@ -395,7 +395,9 @@ def select_cells(cells: list[Cell], only: list[str] | tuple[str, ...] | None) ->
         key, sep, values = item.partition("=")
         key = key.strip()
         if not sep or not values.strip():
-            raise ConfigError(f"--only {item!r}: write KEY=VALUE[,VALUE...] with KEY one of {', '.join(ONLY_KEYS)}")
+            raise ConfigError(
+                f"--only {item!r}: write KEY=VALUE[,VALUE...] with KEY one of {', '.join(ONLY_KEYS)}"
+            )
         if key not in ONLY_KEYS:
             raise ConfigError(
                 f"--only {item!r}: unknown key {key!r}{did_you_mean(key, ONLY_KEYS)}; use one of {', '.join(ONLY_KEYS)}"
