@@ -7,7 +7,8 @@ ceiling is the same work done bare, measured in the same run: the vector env ste
 actions, plus the network's forward passes for acting and its forward+backward+Adam passes for the
 updates. Replay memory per transition is reported from each library's buffer.
 
-Usage: python benchmarks/bench_atari.py [--ppo-steps 16384] [--dqn-steps 6000] [--threads 2] [--out PATH]
+Usage: python benchmarks/bench_atari.py [--ppo-steps 16384] [--dqn-steps 6000] [--threads 2] [--device cpu|cuda]
+       [--out PATH]   (--device cuda: both libraries and the ceiling on the same GPU)
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ DQN = {"batch": 32, "train_freq": 4, "learning_starts": 1000, "buffer": 20_000, 
 OUT = Path(__file__).resolve().parent / "results" / "atari.json"
 
 
-def run_rlstudy(algo: str, steps: int) -> dict[str, Any]:
+def run_rlstudy(algo: str, steps: int, device: str = "cpu") -> dict[str, Any]:
     import rlstudy
 
     common = ["log.tensorboard=false", "train.eval_every=null", "checkpoint.save_best=false"]
@@ -60,6 +61,7 @@ def run_rlstudy(algo: str, steps: int) -> dict[str, Any]:
             quiet=True,
             num_envs=n_envs,
             total_steps=steps,
+            device=device,
             overrides=[*common, *over, "checkpoint.save_replay=false"],
         )
         t0 = time.perf_counter()
@@ -74,7 +76,7 @@ def run_rlstudy(algo: str, steps: int) -> dict[str, Any]:
     return out
 
 
-def run_sb3(algo: str, steps: int) -> dict[str, Any]:
+def run_sb3(algo: str, steps: int, device: str = "cpu") -> dict[str, Any]:
     import ale_py
     import gymnasium as gym
     from stable_baselines3 import DQN as SB3DQN
@@ -97,7 +99,7 @@ def run_sb3(algo: str, steps: int) -> dict[str, Any]:
             ent_coef=PPO["ent"],
             vf_coef=0.5,
             seed=0,
-            device="cpu",
+            device=device,
         )
     else:
         env = VecFrameStack(make_atari_env(GAME, n_envs=1, seed=0, env_kwargs=kwargs), 4)
@@ -112,7 +114,7 @@ def run_sb3(algo: str, steps: int) -> dict[str, Any]:
             target_update_interval=DQN["target"],
             optimize_memory_usage=False,
             seed=0,
-            device="cpu",
+            device=device,
         )
     t0 = time.perf_counter()
     model.learn(steps)
@@ -135,7 +137,7 @@ def run_sb3(algo: str, steps: int) -> dict[str, Any]:
     return out
 
 
-def run_ceiling(algo: str, steps: int) -> dict[str, Any]:
+def run_ceiling(algo: str, steps: int, device: str = "cpu") -> dict[str, Any]:
     """The same work, bare: vector env steps with random actions + network passes."""
     import numpy as np
     import torch
@@ -154,13 +156,17 @@ def run_ceiling(algo: str, steps: int) -> dict[str, Any]:
     for _ in range(vec_steps):
         envs.step(rng.integers(0, n_act, n_envs))
     env_s = time.perf_counter() - t0
-    net = torch.nn.Sequential(NatureCNN(4, 84, NetConfig().ortho_init), torch.nn.Linear(512, n_act + 1))
+    dev = torch.device(device)
+    net = torch.nn.Sequential(NatureCNN(4, 84, NetConfig().ortho_init), torch.nn.Linear(512, n_act + 1)).to(
+        dev
+    )
     opt = torch.optim.Adam(net.parameters(), lr=1e-4)
     obs = torch.randint(0, 255, (n_envs, 4, 84, 84), dtype=torch.uint8)
+    sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
     t0 = time.perf_counter()
     with torch.inference_mode():
-        for _ in range(vec_steps):
-            net(obs)
+        for _ in range(vec_steps):  # each step's observation crosses to the device, its action comes back
+            net(obs.to(dev)).argmax(-1).cpu()
     act_s = time.perf_counter() - t0
     if algo == "ppo":
         updates = (
@@ -174,6 +180,7 @@ def run_ceiling(algo: str, steps: int) -> dict[str, Any]:
         batch, extra_forward = DQN["batch"], 1  # the target network's forward pass on next_obs
     x = torch.randint(0, 255, (batch, 4, 84, 84), dtype=torch.uint8)
     t0 = time.perf_counter()
+    x = x.to(dev)
     for _ in range(updates):
         for _ in range(extra_forward):
             with torch.no_grad():
@@ -182,6 +189,7 @@ def run_ceiling(algo: str, steps: int) -> dict[str, Any]:
         opt.zero_grad()
         loss.backward()
         opt.step()
+    sync()
     update_s = time.perf_counter() - t0
     total = env_s + act_s + update_s
     return {
@@ -195,12 +203,12 @@ def run_ceiling(algo: str, steps: int) -> dict[str, Any]:
     }
 
 
-def worker(lib: str, algo: str, steps: int, threads: int) -> None:
+def worker(lib: str, algo: str, steps: int, threads: int, device: str = "cpu") -> None:
     import torch
 
     torch.set_num_threads(threads)
     fn = {"rlstudy": run_rlstudy, "sb3": run_sb3, "ceiling": run_ceiling}[lib]
-    print(json.dumps(fn(algo, steps)))
+    print(json.dumps(fn(algo, steps, device)))
 
 
 def main() -> int:
@@ -208,17 +216,19 @@ def main() -> int:
     p.add_argument("--ppo-steps", type=int, default=16_384)
     p.add_argument("--dqn-steps", type=int, default=6_000)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     p.add_argument("--out", type=Path, default=OUT)
     p.add_argument("--worker", nargs=3, metavar=("LIB", "ALGO", "STEPS"))
     a = p.parse_args()
     if a.worker:
-        worker(a.worker[0], a.worker[1], int(a.worker[2]), a.threads)
+        worker(a.worker[0], a.worker[1], int(a.worker[2]), a.threads, a.device)
         return 0
     results: dict[str, dict[str, Any]] = {}
     for algo, steps in (("ppo", a.ppo_steps), ("dqn", a.dqn_steps)):
         for lib in ("ceiling", "rlstudy", "sb3"):
             print(f"{algo} {lib} ...", file=sys.stderr, flush=True)
-            cmd = [sys.executable, __file__, "--threads", str(a.threads), "--worker", lib, algo, str(steps)]
+            cmd = [sys.executable, __file__, "--threads", str(a.threads), "--device", a.device]
+            cmd += ["--worker", lib, algo, str(steps)]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             if proc.returncode != 0:
                 print(proc.stderr[-2000:], file=sys.stderr)
@@ -226,7 +236,7 @@ def main() -> int:
             results[f"{algo}/{lib}"] = json.loads(proc.stdout.strip().splitlines()[-1])
             print(f"    {results[f'{algo}/{lib}']['sps']:.1f} steps/s", file=sys.stderr)
     lines = [
-        f"### {GAME}: training steps/s at identical hyperparameters (torch threads {a.threads})",
+        f"### {GAME}: training steps/s at identical hyperparameters (torch threads {a.threads}, device {a.device})",
         "",
         "| algo | rlstudy | SB3 | ceiling | rlstudy / SB3 | rlstudy / ceiling | replay bytes/transition (rlstudy, SB3) |",
         "|---|---:|---:|---:|---:|---:|---|",
@@ -243,7 +253,17 @@ def main() -> int:
     print("\n".join(lines))
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(
-        json.dumps({"game": GAME, "threads": a.threads, "ppo": PPO, "dqn": DQN, "results": results}, indent=2)
+        json.dumps(
+            {
+                "game": GAME,
+                "threads": a.threads,
+                "device": a.device,
+                "ppo": PPO,
+                "dqn": DQN,
+                "results": results,
+            },
+            indent=2,
+        )
     )
     return 0
 
