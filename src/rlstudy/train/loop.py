@@ -315,11 +315,11 @@ class Trainer:
                         self.off_policy_step()
                     self.maybe_evaluate()
                     self.maybe_checkpoint()
-                    display.show(p.global_step, self.recent_mean())
+                    display.show(p.global_step, self.recent_mean)
                     if time.perf_counter() - self._flushed > 5.0:  # logs readable while training runs
                         self.logger.flush()
                         self._flushed = time.perf_counter()
-                display.show(p.global_step, self.recent_mean(), force=True)
+                display.show(p.global_step, self.recent_mean, force=True)
             self.write_pending_early()  # not after an error: the module may be what failed
         finally:
             self.bank_time()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
@@ -89,7 +90,9 @@ class ProgressDisplay:
             )
         return self
 
-    def show(self, step: int, recent_return: float | None, force: bool = False) -> None:
+    def show(self, step: int, recent_return: Callable[[], float | None], force: bool = False) -> None:
+        """Redraw at most every ``refresh_s``; ``recent_return`` is called only then (it is called
+        once per env step otherwise)."""
         if self._progress is None or self._task is None:
             return
         now = time.perf_counter()
@@ -97,7 +100,8 @@ class ProgressDisplay:
             return
         self._last = now
         sps = (step - self.start) / max(now - self._t0, 1e-9)
-        ret = "-" if recent_return is None else f"{recent_return:.1f}"
+        mean = recent_return()
+        ret = "-" if mean is None else f"{mean:.1f}"
         self._progress.update(self._task, completed=min(step, self.total), sps=f"{sps:,.0f}", ret=ret)
 
     def __exit__(
