@@ -411,7 +411,11 @@ def test_only_trains_the_chosen_cells_and_leaves_the_rest(tmp_path, capsys) -> N
         assert len(err.splitlines()) == 1 and all(w in err for w in words), err
         assert not out.exists()
     assert main(["study", str(path), "--out", str(out), "--only", "algo=ppo", "--only", "seed=1"]) == 0
-    assert "1 of 4 cells chosen by --only" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "1 of 4 cells chosen by --only" in err
+    assert "0 done / 1 running / 0 failed / 0 pending of 1 cells" in err, (
+        err
+    )  # the live view counts the chosen
     states = {r["id"]: r["state"] for r in study_rows(out)}
     assert states.pop("CartPole-v1/ppo-none/s1") == "done"
     assert set(states.values()) == {"pending"} and len(states) == 3

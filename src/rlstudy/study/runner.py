@@ -568,7 +568,16 @@ def run_study(
             for c in study.cells
         }
         interrupted = _drive(
-            study, folder, todo, launcher, eval_spec, cell_threads(study, threads), retries, say, extra
+            study,
+            selected,
+            folder,
+            todo,
+            launcher,
+            eval_spec,
+            cell_threads(study, threads),
+            retries,
+            say,
+            extra,
         )
     states = {c.id: cell_state(folder / c.id, c) for c in selected}
     failed = [i for i, s in states.items() if s == "failed"]
@@ -582,6 +591,7 @@ def run_study(
 
 def _drive(
     study: Study,
+    chosen: list[Cell],
     out: Path,
     todo: list[Cell],
     launcher: Any,
@@ -592,13 +602,14 @@ def _drive(
     extra: dict[str, dict[str, Any]],
 ) -> bool:
     """Keep ``launcher.capacity`` cells in flight; retry a dead or failed cell up to ``retries``
-    times; on SIGINT / SIGTERM / SIGHUP ask every running cell to stop and wait for them."""
+    times; on SIGINT / SIGTERM / SIGHUP ask every running cell to stop and wait for them. ``chosen``:
+    the cells this run is about (``--only``), of which ``todo`` are not done yet."""
     pending = list(todo)
     running: dict[str, Any] = {}
     tries: dict[str, int] = {}
-    done = {c.id for c in study.cells if c not in todo}
+    done = {c.id for c in chosen if c not in todo}
     failed: set[str] = set()
-    view = Progress(out, study.cells, say)
+    view = Progress(out, chosen, say)
     stop: dict[str, int | None] = {"signal": None}
 
     def on_signal(signum: int, frame: Any) -> None:
