@@ -490,18 +490,34 @@ def test_interaction_of_on_and_off_policy_learners(synthetic) -> None:
         0.0,
         5,
     ]
-    # over envs: per seed the mean over envs, for the seeds both envs have
-    assert [rows[("all", "ppo", "dqn")][k] for k in ("effect", "ci_low", "ci_high", "seeds")] == [
+    # over envs: per seed the mean over envs, for the seeds both envs have; Acrobot-v1 has no score
+    # range here, so the all row averages raw returns and says so
+    assert [
+        rows[("all", "ppo", "dqn")][k] for k in ("effect", "ci_low", "ci_high", "seeds", "normalised")
+    ] == [
         30.0,
         30.0,
         30.0,
         4,
+        False,
     ]
     a2c_all = [((A2C_E1[s] + 50) + 0.0) / 2 for s in range(4)]
     assert rows[("all", "a2c", "dqn")]["effect"] == pytest.approx(np.mean(a2c_all))
     md = synthetic["md"]
     table = md_table(md, "env", "interaction")
-    assert {(r["env"], r["on-policy"], r["off-policy"]) for r in table} == set(rows)
+    shown = {("all" if r["env"] == "all (raw)" else r["env"], r["on-policy"], r["off-policy"]) for r in table}
+    assert shown == set(rows)
+    assert "Over all envs (per seed the mean over envs, in raw returns)" in md
+    # with a score range for every env, each env's interaction is divided by its range first
+    _, cells = report_module.load_cells(synthetic["root"])
+    data = report_module.StudyData.of([E1, E2], [c for c in cells if c.done])
+    ranges = {E1: stats.ScoreRange(0.0, 200.0, "study"), E2: stats.ScoreRange(-500.0, 0.0, "study")}
+    normalised = {(i.env, i.on.algo): i for i in report_module.interactions(data, ranges)}
+    assert normalised[("all", "ppo")].normalised
+    assert normalised[("all", "ppo")].estimate.value == pytest.approx((60.0 / 200.0 + 0.0 / 500.0) / 2)
+    by_hand = [((A2C_E1[s] + 50) / 200.0 + 0.0) / 2 for s in range(4)]
+    assert normalised[("all", "a2c")].estimate.value == pytest.approx(np.mean(by_hand))
+    assert normalised[(E1, "ppo")].estimate.value == 60.0  # per env: raw, as before
     assert (
         "On CartPole-v1, fake's effect on ppo minus its effect on dqn is +60.00 (95% CI [60.00, 60.00], 4 seeds): the interval excludes zero"
         in md

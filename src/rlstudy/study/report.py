@@ -45,6 +45,7 @@ import html
 import json
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -306,6 +307,9 @@ class Interaction:
     on: Variant
     off: Variant
     estimate: Estimate
+    normalised: bool = False
+    """On an "all" row: each env's differences divided by its score range first (top - random), so
+    envs of different scales weigh alike; False: raw returns averaged (an env had no range)."""
 
     def row(self) -> dict[str, Any]:
         e = self.estimate
@@ -320,6 +324,7 @@ class Interaction:
             "effect": e.value,
             "ci_low": e.low,
             "ci_high": e.high,
+            "normalised": self.normalised,
         }
 
 
@@ -337,9 +342,13 @@ def effects(data: StudyData) -> list[Effect]:
     return out
 
 
-def interactions(data: StudyData) -> list[Interaction]:
+def interactions(
+    data: StudyData, ranges: Mapping[str, stats.ScoreRange | None] | None = None
+) -> list[Interaction]:
     """Per env, then over envs ("all"), one per (on-policy, off-policy) pair of algorithms run with the
-    same IM method and params, each with its no-IM twin."""
+    same IM method and params, each with its no-IM twin. On the "all" rows each env's per-seed
+    differences are divided by its score range (``ranges``) when every env there has one: a
+    difference of normalised scores, so a 0-to-1 task and a 0-to-40 game weigh alike."""
     per_env: dict[tuple[str, str], dict[str, dict[int, float]]] = {}
     pairs: dict[tuple[str, str], tuple[Variant, Variant]] = {}
     out = []
@@ -356,7 +365,12 @@ def interactions(data: StudyData) -> list[Interaction]:
                 pairs[(on.name, off.name)] = (on, off)
     for key, by_env in per_env.items():
         on, off = pairs[key]
-        out.append(Interaction("all", on, off, stats.across_tasks(by_env)))
+        spans = {env: r.top - r.random for env in by_env if (r := (ranges or {}).get(env)) is not None}
+        if len(spans) == len(by_env) and all(x > 0 for x in spans.values()):
+            scaled = {env: {k: d / spans[env] for k, d in diffs.items()} for env, diffs in by_env.items()}
+            out.append(Interaction("all", on, off, stats.across_tasks(scaled), normalised=True))
+        else:
+            out.append(Interaction("all", on, off, stats.across_tasks(by_env)))
     return out
 
 
@@ -577,7 +591,8 @@ def write_report(study_dir: str | Path, out: str | Path | None = None) -> list[P
     normalised = _performance(rep, dest, data, spec, colours, axis)
     actions = _behaviour(rep, dest, data, js, colours, axis)
     found = effects(data)
-    inter = interactions(data)
+    stated = spec.get("scores") or {}
+    inter = interactions(data, {env: stats.score_range(env, stated) for env in data.envs})
     _on_off_policy(rep, data, found, inter)
     _losses(rep, dest, data, colours, axis)
     _cost(rep, cells)
@@ -1431,7 +1446,8 @@ def _on_off_policy(rep: Report, data: StudyData, found: list[Effect], inter: lis
         return
     irows: list[list[Any]] = []
     for i in inter:
-        irow: list[Any] = [i.env, i.on.im] + ([i.on.params.lstrip("-") or "-"] if with_params else [])
+        label = i.env if i.env != "all" else f"all ({'normalised' if i.normalised else 'raw'})"
+        irow: list[Any] = [label, i.on.im] + ([i.on.params.lstrip("-") or "-"] if with_params else [])
         irow += [i.on.algo, i.off.algo, i.estimate.n, Num(i.estimate.value), CI(i.estimate)]
         irows.append(irow)
     iheaders = ["env", "IM"] + (["params"] if with_params else [])
@@ -1441,7 +1457,10 @@ def _on_off_policy(rep: Report, data: StudyData, found: list[Effect], inter: lis
         "The interaction is, per seed, (on-policy learner with IM - without) - (off-policy learner with IM - "
         "without), for the seeds all four cells have; the mean over seeds with its percentile bootstrap "
         "interval. On the all rows each seed's interaction is first averaged over the envs that have it "
-        "(seeds that every env has), then bootstrapped over seeds."
+        "(seeds that every env has), then bootstrapped over seeds; where every one of those envs has a "
+        "score range (Across envs, section 2), each env's interaction is first divided by its range "
+        "(top - random), so the all row is in normalised score and envs of different scales weigh alike "
+        "(the row says normalised), else it averages raw returns (the row says raw)."
     )
     for i in inter:
         rep.p(_interaction_sentence(i))
@@ -1483,7 +1502,8 @@ def _effect_sentence(eff: Effect) -> str:
 
 def _interaction_sentence(i: Interaction) -> str:
     e = i.estimate
-    where = "Over all envs (per seed the mean over envs)" if i.env == "all" else f"On {i.env}"
+    kind = "normalised scores" if i.normalised else "raw returns"
+    where = f"Over all envs (per seed the mean over envs, in {kind})" if i.env == "all" else f"On {i.env}"
     if e.value is None:
         return f"{where}, {i.on.name}, {i.off.name} and their twins share no seed: no interaction."
     head = f"{where}, {i.on.im}'s effect on {i.on.algo} minus its effect on {i.off.algo} is {_with_ci(e)}"
