@@ -9,9 +9,8 @@
 # exists at this budget: the search is asked to find one from the default, over the keys the zoo's
 # A2C search samples (rl-baselines3-zoo hyperparams_opt.py, sample_a2c_params).
 #
-# Run (1 to 1.5 CPU hours estimated, to be measured: a 100k-step run took 20-27 s of one busy core
-# here; at most 60 trials x 2 seeds, fewer steps where the median pruner stops a trial that trails,
-# then 5 held-out seeds x 2 configs):
+# Run (1.48 CPU hours measured: 60 trials, 21 of them pruned, then 5 held-out seeds x 2 configs, on
+# one core shared with another run; its result is committed in docs/tunes/a2c_pendulum/):
 #   rlstudy tune studies/tuning/a2c_pendulum.yaml --out tunes/a2c_pendulum --workers 2
 #   rlstudy tune-status tunes/a2c_pendulum     # while it runs, from another terminal
 # Kill it at any time and run the same command again: it resumes. The best config lands in
