@@ -65,11 +65,7 @@ def rlstudy_to_threshold(algo: str, seed: int, budget: int = BUDGET) -> dict[str
     return out
 
 
-def sb3_model(algo: str, env: Any, seed: int, exact: bool = False) -> Any:
-    if exact:  # SAC at SB3's own defaults: batch 256, [256, 256], one gradient step per env step
-        from stable_baselines3 import SAC
-
-        return SAC("MlpPolicy", env, learning_starts=100, seed=seed, device="cpu")
+def sb3_model(algo: str, env: Any, seed: int) -> Any:
     from zoo_recipes import sb3_model as zoo_model
 
     return zoo_model(algo, ENV, seed, env=env)[0]  # zoo sac.yml / td3.yml / ddpg.yml Pendulum-v1
@@ -116,40 +112,53 @@ def sb3_to_threshold(algo: str, seed: int, budget: int = BUDGET) -> dict[str, An
     }
 
 
-def throughput(lib: str, steps: int) -> dict[str, Any]:
-    """SAC at SB3's exact settings: steps/s of training."""
+SB3_SAC = [
+    "algo.batch_size=256",
+    "algo.net.hidden=[256,256]",
+    "algo.learning_starts=100",
+    "algo.train_freq=1",
+    "algo.gradient_steps=1",
+    "algo.lr=3e-4",
+    "env.num_envs=1",
+    "train.eval_every=null",
+    "log.tensorboard=false",
+    "checkpoint.save_best=false",
+]
+"""rlstudy's SAC at SB3's own defaults (batch 256, [256, 256], one gradient step per env step)."""
+
+
+def sac_at_sb3_settings(lib: str, env_id: str, steps: int, device: str = "cpu") -> dict[str, Any]:
+    """Steps/s of training SAC at SB3's own settings on ``env_id``: rlstudy or SB3 (``lib``)."""
     if lib == "sb3":
         import gymnasium as gym
+        from stable_baselines3 import SAC
 
-        model = sb3_model("sac", gym.make(ENV), 0, exact=True)
+        model = SAC("MlpPolicy", gym.make(env_id), learning_starts=100, seed=0, device=device)
         t0 = time.perf_counter()
         model.learn(steps)
         return {"sps": steps / (time.perf_counter() - t0)}
-    if lib == "rlstudy":
-        import rlstudy
+    import rlstudy
 
-        with tempfile.TemporaryDirectory() as tmp:
-            agent = rlstudy.create(
-                "sac",
-                ENV,
-                run_dir=Path(tmp) / "run",
-                quiet=True,
-                total_steps=steps,
-                overrides=[
-                    "algo.batch_size=256",
-                    "algo.net.hidden=[256,256]",
-                    "algo.learning_starts=100",
-                    "algo.train_freq=1",
-                    "algo.gradient_steps=1",
-                    "algo.lr=3e-4",
-                    "train.eval_every=null",
-                    "log.tensorboard=false",
-                ],
-            )
-            agent.train()
-            sps = agent.global_step / agent.train_seconds
-            agent.close()
-        return {"sps": sps}
+    with tempfile.TemporaryDirectory() as tmp:
+        agent = rlstudy.create(
+            "sac",
+            env_id,
+            run_dir=Path(tmp) / "run",
+            quiet=True,
+            total_steps=steps,
+            device=device,
+            overrides=SB3_SAC,
+        )
+        agent.train()
+        sps = agent.global_step / agent.train_seconds
+        agent.close()
+    return {"sps": sps}
+
+
+def throughput(lib: str, steps: int) -> dict[str, Any]:
+    """SAC at SB3's exact settings: steps/s of training."""
+    if lib in ("sb3", "rlstudy"):
+        return sac_at_sb3_settings(lib, ENV, steps)
     # the ceiling: a bare eager SAC update (actor, twin critics, alpha) of the same size, and bare env steps
     import gymnasium as gym
     import numpy as np

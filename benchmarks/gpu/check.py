@@ -119,45 +119,13 @@ def thesis_cell(algo: str, steps: int, device: str) -> dict[str, Any]:
 
 
 def sac_ant(lib: str, steps: int, device: str) -> dict[str, Any]:
-    """SAC on Ant-v5 at SB3's own settings; steps/s of training."""
+    """SAC on Ant-v5 at SB3's own settings; steps/s of training (bench_continuous's measurement)."""
     import torch
 
+    from bench_continuous import sac_at_sb3_settings
+
     torch.set_num_threads(1)
-    if lib == "sb3":
-        import gymnasium as gym
-        from stable_baselines3 import SAC
-
-        model = SAC("MlpPolicy", gym.make("Ant-v5"), learning_starts=100, seed=0, device=device)
-        t0 = time.perf_counter()
-        model.learn(steps)
-        return {"sps": steps / (time.perf_counter() - t0)}
-    import rlstudy
-
-    with tempfile.TemporaryDirectory() as tmp:
-        agent = rlstudy.create(
-            "sac",
-            "Ant-v5",
-            run_dir=Path(tmp) / "run",
-            quiet=True,
-            total_steps=steps,
-            device=device,
-            overrides=[
-                "algo.batch_size=256",
-                "algo.net.hidden=[256,256]",
-                "algo.learning_starts=100",
-                "algo.train_freq=1",
-                "algo.gradient_steps=1",
-                "algo.lr=3e-4",
-                "env.num_envs=1",
-                "train.eval_every=null",
-                "log.tensorboard=false",
-                "checkpoint.save_best=false",
-            ],
-        )
-        agent.train()
-        sps = agent.global_step / agent.train_seconds
-        agent.close()
-    return {"sps": sps}
+    return sac_at_sb3_settings(lib, "Ant-v5", steps, device)
 
 
 # --- the parts --------------------------------------------------------------------------------------
