@@ -16,6 +16,11 @@
 # every 4 frames DQN scored 2.9 at 100k. Expected cost, measured rates on one core: a DQN MinAtar cell
 # (one update per 4 frames) about 12 minutes before IM, a PPO one about 2, a MiniGrid cell 10 to 15;
 # with IM up to 2-3x: about 25 CPU hours in all.
+# First sitting (PPO + RND on DoorKey-8x8, seeds 0-3, committed): paid in 0, 0, 0 and 6 of about 464
+# training episodes (seed 3's six all before step 20,432, from its near-random start) and 0 in every
+# evaluation: at 300,000 steps the bonus does not find DoorKey-8x8's reward on most seeds, against
+# this file's aim. Before the DoorKey cells go on, the MiniGrid task or its budget is to be chosen
+# again on pilot seeds (see the issue's note); the MinAtar cells do not depend on it.
 # Run: rlstudy study studies/thesis_im_minatar.yaml --out docs/studies/thesis_im_minatar
 name: thesis_im_minatar
 description: >
