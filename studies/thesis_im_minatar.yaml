@@ -20,7 +20,7 @@
 # training episodes (seed 3's six all before step 20,432, from its near-random start) and 0 in every
 # evaluation: at 300,000 steps the bonus does not find DoorKey-8x8's reward on most seeds, against
 # this file's aim. Before the DoorKey cells go on, the MiniGrid task or its budget is to be chosen
-# again on pilot seeds (see the issue's note); the MinAtar cells do not depend on it.
+# again on pilot seeds; the MinAtar cells do not depend on it.
 # Run: rlstudy study studies/thesis_im_minatar.yaml --out docs/studies/thesis_im_minatar
 name: thesis_im_minatar
 description: >
