@@ -29,8 +29,9 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
+# the suite in one process per core (pytest-xdist); each test keeps its own tmp folder
 test: lint typecheck
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 # learning checks budgeted in environment steps, and the long smoke matrix (Atari games x env
 # paths, MuJoCo): about 13 minutes here
