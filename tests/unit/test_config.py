@@ -182,3 +182,30 @@ def test_montezuma_extrinsic_gamma_for_the_actor_critics() -> None:
             assert build_config(algo, game).algo.gamma == 0.999
         assert build_config(algo, "ALE/SpaceInvaders-v5").algo.gamma == 0.99
     assert build_config("dqn", "ALE/MontezumaRevenge-v5").algo.gamma == 0.99
+
+
+def test_by_family_applies_to_its_family_only() -> None:
+    """A file's ``by_family.<family>`` section folds in for envs of that family and no other; by_algo
+    may carry one too."""
+    wrappers = ["minigrid.wrappers.FullyObsWrapper", "minigrid.wrappers.ImgObsWrapper"]
+    data = {
+        "algo": {"ent_coef": 0.001},
+        "by_family": {"minigrid": {"env": {"wrappers": wrappers}, "algo": {"ent_coef": 0.01}}},
+        "by_algo": {"ppo": {"by_family": {"classic": {"algo": {"gae_lambda": 0.9}}}}},
+    }
+    grid = build_config("ppo", "minigrid:MiniGrid-DoorKey-5x5-v0", config=data)
+    assert grid.env.wrappers == wrappers and grid.algo.ent_coef == 0.01
+    assert grid.algo.gae_lambda == build_config("ppo", "minigrid:MiniGrid-DoorKey-5x5-v0").algo.gae_lambda
+    pole = build_config("ppo", "CartPole-v1", config=data)
+    assert pole.env.wrappers == [] and pole.algo.ent_coef == 0.001 and pole.algo.gae_lambda == 0.9
+
+
+def test_by_family_errors_name_the_fix() -> None:
+    with pytest.raises(ConfigError, match=r"unknown env family by_family\.minigird.*did you mean 'minigrid'"):
+        build_config("ppo", "CartPole-v1", config={"by_family": {"minigird": {"algo": {"ent_coef": 0.01}}}})
+    with pytest.raises(ConfigError, match=r"by_family\.minatar\.env\.imports.*top of the file"):
+        build_config(
+            "ppo", "CartPole-v1", config={"by_family": {"minatar": {"env": {"imports": ["minatar"]}}}}
+        )
+    with pytest.raises(ConfigError, match=r"by_family\.classic must be a config section"):
+        build_config("ppo", "CartPole-v1", config={"by_family": {"classic": 3}})

@@ -16,16 +16,17 @@ from pydantic import BaseModel, ValidationError
 
 from rlstudy.algos import ALGORITHMS
 from rlstudy.envs.factory import check_env_id, resolve_wrappers
-from rlstudy.envs.families import bare_env_id
+from rlstudy.envs.families import FAMILIES, bare_env_id, env_family
 from rlstudy.envs.toy import run_env_kwargs
 from rlstudy.errors import ConfigError, did_you_mean
 from rlstudy.intrinsic import INTRINSIC, drop_removed, parse_intrinsic
 from rlstudy.runconfig.defaults import builtin_defaults
 from rlstudy.runconfig.model import SECTIONS, RunConfig
 
-TOP_KEYS = ("algo", "env", "train", "log", "checkpoint", "intrinsic", "by_algo", "by_intrinsic")
-SECTION_KEYS = TOP_KEYS[:-2]
-"""The sections of a resolved config; ``by_algo`` / ``by_intrinsic`` only live in files and presets."""
+TOP_KEYS = ("algo", "env", "train", "log", "checkpoint", "intrinsic", "by_algo", "by_intrinsic", "by_family")
+SECTION_KEYS = TOP_KEYS[:-3]
+"""The sections of a resolved config; ``by_algo`` / ``by_intrinsic`` / ``by_family`` only live in files
+and presets."""
 
 
 def presets() -> list[str]:
@@ -181,6 +182,31 @@ def _select_algo(data: dict[str, Any], algo: str | None) -> dict[str, Any]:
     return data
 
 
+def _select_family(data: dict[str, Any], env_id: str) -> dict[str, Any]:
+    """Fold a file's ``by_family.<family>`` section (values for one env family: a study's MiniGrid cells
+    seeing the full grid, say, while its MinAtar cells keep theirs) into it, for ``env_id``'s family.
+    Its ``env.imports`` is refused: the family of an id is known only once the imports registered it."""
+    data = dict(data)
+    by_family = data.pop("by_family", None) or {}
+    if not isinstance(by_family, dict):
+        raise ConfigError(f"by_family must map env families ({', '.join(FAMILIES)}) to config sections")
+    for key, section in by_family.items():
+        if key not in FAMILIES:
+            raise ConfigError(
+                f"unknown env family by_family.{key}{did_you_mean(str(key), FAMILIES)}; "
+                f"families: {', '.join(FAMILIES)}"
+            )
+        if not isinstance(section, dict):
+            raise ConfigError(f"by_family.{key} must be a config section such as {{env: {{...}}}}")
+        if "imports" in (section.get("env") or {}):
+            raise ConfigError(
+                f"by_family.{key}.env.imports cannot be read before the env id is registered; "
+                "set env.imports at the top of the file"
+            )
+    section = by_family.get(env_family(env_id))
+    return deep_merge(data, section) if section else data
+
+
 def _select_intrinsic(data: dict[str, Any], method: str) -> dict[str, Any]:
     """Fold a layer's ``by_intrinsic.<method>`` section into it (presets and built-in defaults carry
     values per IM method)."""
@@ -323,6 +349,7 @@ def build_config(
         raise ConfigError("no environment given: pass ENV_ID on the command line or set env.id in the config")
     # before the check: the imports (from the layers that can set them) register the id
     check_env_id(str(env), _layers_imports([file_data, im_layer, *override_layers]))
+    file_data = _select_family(file_data, str(env))
     layers = [*builtin_defaults(str(name), str(env)), file_data, im_layer, *override_layers]
     method = "none"
     for layer in layers:
