@@ -149,6 +149,12 @@ def test_smoke_study_then_rerun_trains_nothing(smoke_study, capsys) -> None:
         assert status["attempt"] == 1, status["errors"]
         final = json.loads((d / status["final_eval"]["path"]).read_text())
         assert final["episodes"] == 3 and final["global_step"] == 2048
+        # where the cell's time went: every part measured, and together within its wall time
+        timing = status["timing"]
+        assert set(timing) == {"spawn_s", "setup_s", "train_s", "loop_s", "final_eval_s"}, timing
+        assert all(v > 0 for v in timing.values()), timing
+        assert timing["train_s"] < timing["loop_s"]  # the loop also evaluates and checkpoints
+        assert timing["setup_s"] + timing["loop_s"] + timing["final_eval_s"] <= status["wall_s"] + 0.01
     assert main(["study", str(SMOKE), "--out", str(smoke_study), "--workers", "2"]) == 0
     assert "4 of 4 cells already done" in capsys.readouterr().err
     for d in dirs:

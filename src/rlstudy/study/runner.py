@@ -200,6 +200,18 @@ def _run_cell(
         grown.append(dict(cell["grown_from"]))  # once per growth, however many attempts it takes
     if grown:
         common["grown_from"] = grown
+    # where the cell's time goes, summed over its attempts (benchmarks/bench_cell_cost.py reads it)
+    timing = {k: float(v) for k, v in previous.get("timing", {}).items()}
+    clock = {"at": started}
+
+    def spent(key: str) -> None:
+        now = time.time()
+        timing[key] = timing.get(key, 0.0) + now - clock["at"]
+        clock["at"] = now
+
+    if cell.get("submitted") is not None:  # process start and imports, before this function runs
+        timing["spawn_s"] = timing.get("spawn_s", 0.0) + max(0.0, started - float(cell["submitted"]))
+    common["timing"] = timing
     agent: Any = None
     try:
         if (run_dir / "config.yaml").exists() and complete_checkpoints(run_dir / "checkpoints"):
@@ -226,8 +238,13 @@ def _run_cell(
             wall_s=wall,
             **common,
         )
+        spent("setup_s")
         if not reached({"steps": agent.global_step, "episodes": agent.episodes}, cell["steps"], episodes):
+            before = agent.train_seconds
             agent.train(until=cell["steps"], until_episodes=episodes)
+            # the learner's own seconds; the rest of the loop is its evaluations and checkpoints
+            timing["train_s"] = timing.get("train_s", 0.0) + agent.train_seconds - before
+        spent("loop_s")
         stopped = agent.stop_signal
         steps, done_episodes = agent.global_step, agent.episodes
         agent.close()
@@ -248,6 +265,7 @@ def _run_cell(
         result = agent.evaluate(eval_spec["episodes"], deterministic=eval_spec["deterministic"], save=True)
         agent.close()
         agent = None
+        spent("final_eval_s")
         write_status(
             run_dir,
             state="done",
@@ -627,7 +645,7 @@ def _drive(
                 cell = pending.pop(0)
                 tries[cell.id] = tries.get(cell.id, 0) + 1
                 args = (
-                    dict(cell.as_dict(), **extra[cell.id]),
+                    dict(cell.as_dict(), **extra[cell.id], submitted=time.time()),
                     str(out),
                     study.base,
                     eval_spec,
