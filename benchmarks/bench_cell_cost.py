@@ -15,7 +15,7 @@ study's wall time times its workers (so time between cells, the driver's start a
 against it), and cells per hour.
 
 Usage: python benchmarks/bench_cell_cost.py studies/smoke.yaml [--workers 1] [--only KEY=V ...]
-           [--out JSON] [--keep DIR]
+           [--cells-per-worker N] [--out JSON] [--keep DIR]
        python benchmarks/bench_cell_cost.py --read DIR [--wall SECONDS --workers N]
 """
 
@@ -72,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wall", type=float, help="with --read: the study's wall seconds")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--only", action="append", default=[], help="passed to rlstudy study --only")
+    ap.add_argument("--cells-per-worker", type=int, help="passed to rlstudy study (1: a process per cell)")
     ap.add_argument("--keep", help="run the study into this folder (kept) instead of a temporary one")
     ap.add_argument("--out", help="write the summary here as JSON")
     args = ap.parse_args(argv)
@@ -81,12 +82,18 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(args.keep or tempfile.mkdtemp(prefix="cell-cost-")) / "study"
         cmd = [sys.executable, "-m", "rlstudy", "study", args.study, "--out", str(folder)]
         cmd += ["--workers", str(args.workers)] + [f"--only={o}" for o in args.only]
+        if args.cells_per_worker:
+            cmd += ["--cells-per-worker", str(args.cells_per_worker)]
         t0 = time.time()
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
         wall = time.time() - t0
     else:
         ap.error("give a study file or --read DIR")
-    result = {"study": args.study or args.read, **summary(cell_timings(folder), wall, args.workers)}
+    result = {
+        "study": args.study or args.read,
+        "cells_per_worker": args.cells_per_worker,
+        **summary(cell_timings(folder), wall, args.workers),
+    }
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:

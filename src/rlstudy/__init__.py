@@ -36,7 +36,7 @@ def evaluate(
 def run_study(study_file: str | Path | dict[str, Any], **kwargs: Any) -> dict[str, Any]:
     """Train every cell of a study file that is not done yet (``rlstudy study``); keyword arguments:
     out, backend ("local" or "ray"), workers, ray_address, scale, dry_run, retries, log, rerun_changed,
-    grow."""
+    grow, gpus_per_cell, only, cells_per_worker."""
     return _run_study(study_file, **kwargs)
 
 

@@ -133,6 +133,13 @@ def _study_parsers(sub: Any) -> None:
         help="Ray: GPUs each cell declares when the study's device is cuda (or auto on a cluster with "
         "GPUs); a fraction in (0, 1] lets cells share a GPU (default 1)",
     )
+    s.add_argument(
+        "--cells-per-worker",
+        type=int,
+        metavar="N",
+        help="local: cells a worker process runs in turn before a fresh process takes its place "
+        "(default: no limit; 1: a fresh process per cell)",
+    )
     s.add_argument("--scale", type=float, help="multiply every budget (and the evaluation interval) by F")
     s.add_argument("--dry-run", action="store_true", help="print each cell and its budget; write nothing")
     s.add_argument("--retries", type=int, default=2, help="restarts of a failed cell from its checkpoint")
@@ -399,6 +406,7 @@ def _study(args: argparse.Namespace) -> int:
         grow=args.grow,
         gpus_per_cell=args.gpus_per_cell,
         only=args.only,
+        cells_per_worker=args.cells_per_worker,
     )
     if args.dry_run:
         return 0

@@ -217,6 +217,26 @@ def test_interrupted_study_resumes_bit_for_bit(smoke_study, tmp_path) -> None:
         assert a["updates"] and a == b, got
 
 
+def test_cells_run_in_turn_by_one_worker_equal_fresh_processes(smoke_study, tmp_path) -> None:
+    """A worker runs several cells one after another (the fixture's 2 workers ran its 4 cells, PPO and
+    DQN mixed); each cell computes exactly what it computes in a process of its own."""
+    pids = [read_status(d)["pid"] for d in cell_dirs(smoke_study)]
+    assert len(set(pids)) < len(pids), pids  # some worker ran more than one cell
+    fresh = tmp_path / "fresh"
+    cmd = ["study", str(SMOKE), "--out", str(fresh), "--workers", "1", "--cells-per-worker", "1"]
+    assert main(cmd) == 0
+    assert len({read_status(d)["pid"] for d in cell_dirs(fresh)}) == len(pids)  # a process per cell
+    for ref, got in zip(cell_dirs(smoke_study), cell_dirs(fresh), strict=True):
+        a, b = comparable(ref), comparable(got)
+        assert a["updates"] and a == b, got
+
+
+def test_cells_per_worker_must_be_positive(tmp_path, capsys) -> None:
+    assert main(["study", str(SMOKE), "--out", str(tmp_path / "s"), "--cells-per-worker", "0"]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and "--cells-per-worker must be at least 1, got 0" in err[-1]
+
+
 def test_failed_cell_is_recorded_and_the_rest_goes_on(tmp_path, capsys) -> None:
     """A cell that raises is retried, then recorded as failed with its error; the others finish."""
     path = write_study(

@@ -317,15 +317,6 @@ def _die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _process_main(args: tuple[Any, ...], parent: int, entry: Callable[..., int] = run_cell) -> None:
-    """Entry point of a local worker process: its own process group, so a terminal's Ctrl-C reaches
-    only the study, which then asks each cell to stop once; and it dies with the driver. ``entry``
-    is what it runs (``run_cell``, or a search's ``run_trial``), its return value the exit code."""
-    os.setpgrp()
-    _die_with_parent(parent)
-    sys.exit(entry(*args))
-
-
 # --- the study ---------------------------------------------------------------------------------
 def write_study_files(study: Study, out: Path, scale: float, prints: dict[str, str] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
@@ -502,6 +493,7 @@ def run_study(
     grow: bool = False,
     gpus_per_cell: float | None = None,
     only: list[str] | None = None,
+    cells_per_worker: int | None = None,
 ) -> dict[str, Any]:
     """Train every cell of a study that is not done yet; returns ``{"out", "states": {id: state},
     "interrupted"}``. Running it again skips finished cells and resumes unfinished ones.
@@ -512,7 +504,8 @@ def run_study(
     device is cuda (or auto on a cluster with GPUs); default 1, a fraction lets several cells share
     a GPU. ``only`` (``["env=MiniGrid-DoorKey-8x8-v0", "intrinsic=none,rnd"]``) trains just the cells
     matching every filter (``select_cells``) and returns their states alone; the others are left as
-    they are. ``dry_run`` prints one line per cell and its budget and writes nothing. A started cell
+    they are. ``cells_per_worker`` (local backend): cells a worker process runs in turn before a fresh
+    one takes its place (default: no limit; 1: a fresh process per cell). ``dry_run`` prints one line per cell and its budget and writes nothing. A started cell
     the study file now plans otherwise is refused unless ``rerun_changed`` (train it again from
     scratch) or, when only its budget grew, ``grow`` (continue it; see the module's docstring)."""
     say = log or (lambda line: print(line, file=sys.stderr))
@@ -567,7 +560,7 @@ def run_study(
             # the cores divided among the workers, and never more threads than are free now (a busy
             # core makes a multi-threaded network many times slower than one thread: train/threads.py)
             threads = max(1, min(default_workers() // n, auto_threads(True)))
-            launcher: Any = _LocalPool(n)
+            launcher: Any = _LocalPool(n, cells_per_worker=cells_per_worker)
         else:
             launcher = _RayPool(ray_address, workers, study.spec.device, gpus_per_cell)
             threads = launcher.threads
@@ -704,40 +697,126 @@ def _death(code: int | None) -> str:
     return f"worker process exited with code {code}"
 
 
-class _LocalPool:
-    """N spawned processes, one cell (or, with a search's ``entry``, one trial) each."""
+def _worker_main(conn: Any, parent: int, entry: Callable[..., int] = run_cell) -> None:
+    """A local worker process that runs cells (or a search's trials) in turn: it receives one job's
+    ``args`` at a time over ``conn`` and answers with ``entry(*args)``'s exit code, until it is sent
+    None. Each job builds its agent afresh and seeds every stream itself (``create`` / ``load``), so
+    what it computes does not depend on the jobs this process ran before (tested against a fresh
+    process per cell). Its own process group, so a terminal's Ctrl-C reaches only the study; it dies
+    with the driver. A SIGINT between jobs (the study stopping) makes it answer the next job it is
+    handed with 130 instead of running it."""
+    os.setpgrp()
+    _die_with_parent(parent)
+    stop = {"asked": False}
 
-    def __init__(self, capacity: int, entry: Callable[..., int] = run_cell) -> None:
+    def between_jobs(signum: int, frame: Any) -> None:
+        stop["asked"] = True
+
+    while True:
+        signal.signal(signal.SIGINT, between_jobs)
+        try:
+            args = conn.recv()
+        except (EOFError, OSError):
+            return
+        if args is None:
+            return
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        try:
+            code = 130 if stop["asked"] else entry(*args)
+        except KeyboardInterrupt:  # asked to stop before the job's own handlers were in place
+            code = 130
+        except SystemExit as e:  # a job that exits takes its worker with it
+            conn.send((e.code if isinstance(e.code, int) else 1, False))
+            return
+        conn.send((code, True))
+
+
+class _Worker:
+    def __init__(self, ctx: Any, entry: Callable[..., int]) -> None:
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(
+            target=_worker_main, args=(child, os.getpid(), entry), name="rlstudy-worker"
+        )
+        self.process.start()
+        child.close()
+        self.jobs = 0
+
+
+class _LocalPool:
+    """N local worker processes (spawned), each running cells (or, with a search's ``entry``, trials)
+    one after another; ``cells_per_worker`` (None: no limit) retires a worker after that many and
+    starts a fresh one (1: a fresh process per cell). A worker that dies takes only its current cell
+    with it (recorded as the cell's failure) and is replaced."""
+
+    def __init__(
+        self, capacity: int, entry: Callable[..., int] = run_cell, cells_per_worker: int | None = None
+    ) -> None:
         import multiprocessing
 
+        if cells_per_worker is not None and cells_per_worker < 1:
+            raise RLStudyError(f"--cells-per-worker must be at least 1, got {cells_per_worker}")
         self.capacity = capacity
         self.entry = entry
+        self.cells_per_worker = cells_per_worker
         self.ctx = multiprocessing.get_context("spawn")
+        self.idle: list[_Worker] = []
 
     def start_up(self) -> None:
         pass
 
     def submit(self, args: tuple[Any, ...], cell: dict[str, Any], threads: int = 1) -> Any:
-        p = self.ctx.Process(
-            target=_process_main, args=(args, os.getpid(), self.entry), name=f"rlstudy-{cell['id']}"
-        )
-        p.start()
-        return p
+        worker = self.idle.pop() if self.idle else _Worker(self.ctx, self.entry)
+        worker.conn.send(args)
+        worker.jobs += 1
+        return worker
 
     def finished(self, running: dict[str, Any]) -> list[tuple[str, int | None]]:
-        out = []
-        for cell_id, p in list(running.items()):
-            if not p.is_alive():
-                p.join()
-                out.append((cell_id, p.exitcode))
+        out: list[tuple[str, int | None]] = []
+        for cell_id, worker in list(running.items()):
+            code: int | None
+            goes_on = False
+            if worker.conn.poll():
+                try:
+                    answer, goes_on = worker.conn.recv()
+                    code = int(answer)
+                except (EOFError, OSError):
+                    code = None
+            elif not worker.process.is_alive():
+                code = None
+            else:
+                continue
+            if code is not None and goes_on and not self._retire(worker):
+                self.idle.append(worker)
+            else:
+                worker.process.join(timeout=30)
+                if code is None:
+                    code = worker.process.exitcode
+                worker.conn.close()
+            out.append((cell_id, code))
         return out
 
+    def _retire(self, worker: _Worker) -> bool:
+        """True (and the worker told to exit) when it has run its share of cells."""
+        if self.cells_per_worker is None or worker.jobs < self.cells_per_worker:
+            return False
+        with contextlib.suppress(OSError):
+            worker.conn.send(None)
+        return True
+
     def stop(self, handle: Any, run_dir: Path) -> None:
-        if handle.is_alive() and handle.pid is not None:
-            os.kill(handle.pid, signal.SIGINT)
+        if handle.process.is_alive() and handle.process.pid is not None:
+            os.kill(handle.process.pid, signal.SIGINT)
 
     def shut_down(self) -> None:
-        pass
+        for worker in self.idle:
+            with contextlib.suppress(OSError):
+                worker.conn.send(None)
+        for worker in self.idle:
+            worker.process.join(timeout=30)
+            if worker.process.is_alive():
+                worker.process.terminate()
+            worker.conn.close()
+        self.idle = []
 
 
 def check_gpus_per_cell(value: float, backend: str) -> None:
