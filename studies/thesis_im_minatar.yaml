@@ -21,6 +21,19 @@
 # evaluation: at 300,000 steps the bonus does not find DoorKey-8x8's reward on most seeds, against
 # this file's aim. Before the DoorKey cells go on, the MiniGrid task or its budget is to be chosen
 # again on pilot seeds; the MinAtar cells do not depend on it.
+# Pilots of session 16 (seeds 11 and 12, PPO, one core each; rewarded training episodes, evaluation):
+# - the zoo's view (FlatObsWrapper), 300k: curiosity 0 of 464, 0. Its one-hot mission string is 2,688
+#   of the 2,835 inputs and constant on DoorKey: it makes a step about 4.6x dearer (about 400 steps/s
+#   against 1,800 without it) and DQN's about 100 to 250 steps/s;
+# - the full grid in view (FullyObsWrapper, ImgObsWrapper, FlattenObservation): no longer sparse for
+#   the plain learner. Seed 12, 1M: without a bonus 22 of 473 by 300k (evaluation 0.07 at 200k); with
+#   RND 218 of 1,692 by 1M but 0.01 at 300k, 0.20 at 1M: on this seed the bonus slows it. Entropy 0.01 instead
+#   of the zoo's 0 changes neither (plain 30 of 558 by 350k; RND 210 of 1,686, 0.25 at 1M);
+# - still to pilot: the zoo's partial view without the mission (ImgObsWrapper, FlattenObservation) at
+#   1M, plain and RND, seed 12 (started in session 16; see the closing note). DQN on MiniGrid at 1M is
+#   about 50 to 80 minutes a cell here (one env: its steps, wrappers and updates unbatched; a profile of
+#   10k steps: the vector env 36 %, the updates 26 %): to be made cheaper before those cells run.
+# `by_family: {minigrid: {...}}` in the config file can set the view for the MiniGrid cells alone.
 # Run: rlstudy study studies/thesis_im_minatar.yaml --out docs/studies/thesis_im_minatar
 name: thesis_im_minatar
 description: >
