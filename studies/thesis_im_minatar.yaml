@@ -3,7 +3,7 @@
 # afford, with the seeds to answer them: DQN and PPO x none, curiosity, empowerment, RND x three
 # MinAtar games (Young & Tian 2019: 10x10 grids, the full 6-action set as the paper) and one sparse
 # MiniGrid task (DoorKey-8x8: one reward, for reaching the goal after taking a key and opening a
-# door), 5 seeds a cell, 160 cells. IM methods at rlstudy's defaults (the papers' forms: reward
+# door; the agent sees its partial 7x7 view), 5 seeds a cell, 160 cells. IM methods at rlstudy's defaults (the papers' forms: reward
 # normalised by the std of its own return, RND trained as CleanRL's), not the thesis preset's plain
 # sums. The cells take several sittings: the finished cells' data committed under
 # docs/studies/thesis_im_minatar/ counts as done when the study is rerun there.
@@ -29,11 +29,14 @@
 #   the plain learner. Seed 12, 1M: without a bonus 22 of 473 by 300k (evaluation 0.07 at 200k); with
 #   RND 218 of 1,692 by 1M but 0.01 at 300k, 0.20 at 1M: on this seed the bonus slows it. Entropy 0.01 instead
 #   of the zoo's 0 changes neither (plain 30 of 558 by 350k; RND 210 of 1,686, 0.25 at 1M);
-# - still to pilot: the zoo's partial view without the mission (ImgObsWrapper, FlattenObservation) at
-#   1M, plain and RND, seed 12 (started in session 16; see the closing note). DQN on MiniGrid at 1M is
-#   about 50 to 80 minutes a cell here (one env: its steps, wrappers and updates unbatched; a profile of
-#   10k steps: the vector env 36 %, the updates 26 %): to be made cheaper before those cells run.
-# `by_family: {minigrid: {...}}` in the config file can set the view for the MiniGrid cells alone.
+# - the zoo's partial view without the mission (ImgObsWrapper, FlattenObservation), seed 12, 1M: without
+#   a bonus 2 of 1,560 episodes rewarded (the first at step 21,608, at random), every evaluation 0;
+#   with RND the first reward at step 485,296, then RENDRND, evaluation 0.97 at 800k. This is the
+#   MiniGrid setting now (configs/thesis_im_minatar.yaml, by_family) at 1,000,000 steps; the 4 cells of
+#   the first sitting (zoo view, 300k) were dropped. Whether the bonus finds it on most of the study's
+#   seeds is for its cells to say. DQN on MiniGrid at 1M was about 50 to 80 minutes a cell here with
+#   the full view (one env: steps, wrappers and updates unbatched; a 10k-step profile: the vector env
+#   36 %, the updates 26 %): to be measured with this view and made cheaper before those cells run.
 # Run: rlstudy study studies/thesis_im_minatar.yaml --out docs/studies/thesis_im_minatar
 name: thesis_im_minatar
 description: >
@@ -51,7 +54,7 @@ grid:
   seeds: 5
 budget:
   steps: 500000
-  family: {minatar: 500000, minigrid: 300000}
+  family: {minatar: 500000, minigrid: 1000000}
 eval:
   every: 50000
   episodes: 20

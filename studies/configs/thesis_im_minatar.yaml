@@ -7,3 +7,10 @@ by_algo:
     algo:
       train_freq: 4
       gradient_steps: 1
+# MiniGrid cells see the zoo's partial 7x7 view without FlatObsWrapper's one-hot mission string (2,688
+# of its 2,835 inputs, constant on DoorKey; a step about 4.6x cheaper without it): the image part
+# alone, flattened (the study file's comment gives the pilots that chose it).
+by_family:
+  minigrid:
+    env:
+      wrappers: [minigrid.wrappers.ImgObsWrapper, gymnasium.wrappers.FlattenObservation]
