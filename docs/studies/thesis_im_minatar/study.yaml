@@ -6,7 +6,7 @@ description: 'DQN and PPO without intrinsic motivation and with Curiosity (ICM),
   whether on- and off-policy learners respond differently.
 
   '
-config: /tmp/snap18/studies/configs/thesis_im_minatar.yaml
+config: /tmp/snap16c/studies/configs/thesis_im_minatar.yaml
 set:
 - log.tensorboard=false
 grid:
@@ -30,7 +30,7 @@ budget:
   episodes: null
   family:
     minatar: 500000
-    minigrid: 300000
+    minigrid: 1000000
   env: {}
 eval:
   every: 50000
