@@ -3,10 +3,11 @@
 # afford, with the seeds to answer them: DQN and PPO x none, curiosity, empowerment, RND x three
 # MinAtar games (Young & Tian 2019: 10x10 grids, the full 6-action set as the paper) and one sparse
 # MiniGrid task (DoorKey-8x8: one reward, for reaching the goal after taking a key and opening a
-# door; the agent sees its partial 7x7 view), 5 seeds a cell, 160 cells. IM methods at rlstudy's defaults (the papers' forms: reward
-# normalised by the std of its own return, RND trained as CleanRL's), not the thesis preset's plain
-# sums. The cells take several sittings: the finished cells' data committed under
-# docs/studies/thesis_im_minatar/ counts as done when the study is rerun there.
+# door; the agent sees its partial 7x7 view), 5 seeds a cell, 160 cells. IM methods at rlstudy's
+# defaults (the papers' forms: reward normalised by the std of its own return, RND trained as
+# CleanRL's), not the thesis preset's plain sums. The cells take several sittings: the finished
+# cells' data committed under docs/studies/thesis_im_minatar/ counts as done when the study is rerun
+# there.
 # Budgets (pilot runs of seed 11, not a cell of this study, one core each): DoorKey-8x8 at 300,000
 # steps is sparse for a plain learner and found with a bonus: PPO without one was paid in 0 of its 464
 # training episodes and scored 0 in every evaluation (50k to 300k); PPO + RND in 4 of 465 (the first at
@@ -31,7 +32,8 @@
 #   of the zoo's 0 changes neither (plain 30 of 558 by 350k; RND 210 of 1,686, 0.25 at 1M);
 # - the zoo's partial view without the mission (ImgObsWrapper, FlattenObservation), seed 12, 1M: without
 #   a bonus 2 of 1,560 episodes rewarded (the first at step 21,608, at random), every evaluation 0;
-#   with RND the first reward at step 485,296, then RENDRND, evaluation 0.97 at 800k. This is the
+#   with RND the first reward at step 485,296, then 9,022 of 10,008 episodes by 1M, evaluation 0.97
+#   at 800k and 1M. This is the
 #   MiniGrid setting now (configs/thesis_im_minatar.yaml, by_family) at 1,000,000 steps; the 4 cells of
 #   the first sitting (zoo view, 300k) were dropped. Whether the bonus finds it on most of the study's
 #   seeds is for its cells to say. DQN on MiniGrid at 1M was about 50 to 80 minutes a cell here with
