@@ -505,8 +505,8 @@ def run_study(
     a GPU. ``only`` (``["env=MiniGrid-DoorKey-8x8-v0", "intrinsic=none,rnd"]``) trains just the cells
     matching every filter (``select_cells``) and returns their states alone; the others are left as
     they are. ``cells_per_worker`` (local backend): cells a worker process runs in turn before a fresh
-    one takes its place (default: no limit; 1: a fresh process per cell). ``dry_run`` prints one line per cell and its budget and writes nothing. A started cell
-    the study file now plans otherwise is refused unless ``rerun_changed`` (train it again from
+    one takes its place (default: no limit; 1: a fresh process per cell). ``dry_run`` prints one line
+    per cell and its budget and writes nothing. A started cell the study file now plans otherwise is refused unless ``rerun_changed`` (train it again from
     scratch) or, when only its budget grew, ``grow`` (continue it; see the module's docstring)."""
     say = log or (lambda line: print(line, file=sys.stderr))
     if backend not in ("local", "ray"):
